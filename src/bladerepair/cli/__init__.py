@@ -1,0 +1,1 @@
+"""The ``bladerepair`` command line: one thin module per subcommand."""

@@ -1,0 +1,14 @@
+"""`bladerepair batch` (placeholder until its issue lands)."""
+
+from __future__ import annotations
+
+from bladerepair.errors import BladeRepairError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("batch", help="(not yet available)", description="Not yet available.")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    raise BladeRepairError("'batch' is not available yet")
