@@ -1,0 +1,604 @@
+"""Deformation of the registered reference curve through the measured points (paper section 6).
+
+The registered reference curve ``p(u) = sum_j N_j,k(u) d_j`` is made to pass through every sound
+measured point q_i of the defective section by moving its control points only; the knots (and so
+the parameterisation the lofting relies on) are kept. Each point is met at a parameter u_i of the
+reference (:func:`foot_parameters`), which gives one vector constraint
+
+    sum_j N_j,k(u_i) Delta d_j = V_i = q_i - p(u_i),        i.e.   B Delta c = V,
+
+with ``B = basis_matrix(curve, u)`` (N, n_c) and Delta c the (n_c, 2) displacements of the closed
+curve's independent control points. The constraints hold the curve only where there are points;
+what fills the defect gap is the reference shape *plus whatever the displacement field does
+there*, and that is what the three modes differ in:
+
+``DeformMode.PAPER``
+    The paper's iterative distribution: for one point at a time, the k + 1 control points that
+    influence u_i move by ``gamma_j alpha V_e`` with ``alpha = |V| / sum_j gamma_j N_j,k(u_i)``, so that
+    the point lands exactly; sweeps over all points repeat until every residual is below tolerance.
+    The paper's formula for gamma_j was lost; it "falls with the distance between u_i and the node
+    t_j" (the Greville abscissa). :class:`Gamma` offers that family: ``basis`` (gamma_j = N_j,k(u_i)),
+    ``hat`` (linear in the distance) and ``gaussian``. With ``gamma = basis`` one update is exactly
+    the least-norm move satisfying that one constraint, ``Delta d = N V / |N|^2`` -- an orthogonal
+    projection onto the constraint's solution set -- so the sweeps are Kaczmarz's method, which from
+    Delta c = 0 converges to the least-norm solution of the whole system (tested). The other laws are
+    oblique projections whose weights change from row to row; nothing guarantees their convergence
+    and on the presets they diverge within 30-45 sweeps (bench). Kaczmarz converges linearly at a
+    rate set by ``sigma_min(B)^2 / |B|_F^2``; a measured section has about as many points as the
+    reference has control points, so B is nearly square and the rate slow: after the paper's 3
+    sweeps the residual is 7-88 µm (median 18), and 0.1 µm takes 80-200 sweeps (bench; 7 of 18
+    cases need more than the default limit of 200).
+``DeformMode.LEAST_NORM``
+    That limit in one solve: ``min |Delta c|^2 s.t. B Delta c = V``. The displacement is a sum of the
+    constraint rows, so it dies out within k + 1 control points of the last point: in the middle of
+    a wide gap the curve reverts to the (registered) reference.
+``DeformMode.SMOOTH`` (default)
+    ``min E(Delta p) s.t. B Delta c = V`` with E the bending energy of the *displacement*,
+    ``integral |d^2 Delta p / dt^2|^2 dt`` in the knot-index parameter t (each knot span has unit
+    length; :func:`energy_matrix`): the displacement is interpolated smoothly across the gap
+    instead of decaying. Why the displacement: minimising the energy of p + Delta p itself would
+    flatten the reference's own camber and edges, which is what we inherit from the neighbour.
+    Why the knot index and not u: the centripetal parameter gives an edge arc's spans a hundredth
+    of a side's, an energy in u weights them by h^-3, and the minimiser then follows the edges: the
+    gap fill of the compressor preset moves by 0.3 mm when the leading-edge points shift by 0.03
+    mm (measured; knot index: 5 µm). Order 3 (``energy_order=3``) was measured too and is worse.
+    On a closed curve the energy's null space is the constant displacement, which any constraint
+    fixes, so the KKT system is regular; a relative ridge of 1e-12 only guards round-off.
+
+``bench/bench_deformation.py`` measures them on the synthetic presets (reference = the intact
+section at h1 as the simulated CMM measures it, target = the exact section 3, 5 or 10 mm higher,
+measured with the paper's density, l / l0 = 3.5, 1 µm noise, minus a gap on either side): the
+largest error in the gap is 2.2 µm median, 10.9 µm worst for ``smooth``, against 63 / 418 µm for
+``least-norm`` and the paper's sweeps (which converge to it); :data:`DEFAULT_MODE` is ``smooth``.
+
+Where each point is met (:func:`foot_parameters`) matters as much as the mode: the paper's
+closest point on the registered reference fails wherever an edge has moved by about its radius
+between the sections; the default finds the feet on the reference first deformed towards the
+points by a non-rigid ICP (point-to-line, falling stiffness). The u_i are then fixed: every mode
+is linear, the direct ones exact in one solve; re-projecting in the paper's sweeps
+(``reproject=True``) was measured to change the gap error by under 1 µm and to converge in
+fewer sweeps where it converges (49-159), but to stall in more cases (10 of 18 against 7).
+
+References
+----------
+Lyu et al. 2017, section 6 (Eqs. 9-10 and the node definition). Kaczmarz, Angenaeherte Aufloesung von
+Systemen linearer Gleichungen, Bull. Int. Acad. Pol. Sci. Lett. A 35 (1937). Celniker & Gossard,
+Deformable curve and surface finite-elements for free-form shape design, SIGGRAPH 1991 (energy
+minimisation under point constraints).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from bladerepair.bspline import (
+    basis_matrix,
+    control_points,
+    greville_nodes,
+    influencing_indices,
+    is_closed,
+    n_control_points,
+    project_points,
+    with_control_points,
+)
+from bladerepair.errors import FitError, InputError
+from bladerepair.tolerances import Tolerances
+
+__all__ = [
+    "DEFAULT_CORRESPONDENCE",
+    "DEFAULT_GAMMA",
+    "DEFAULT_MODE",
+    "Correspondence",
+    "DeformMode",
+    "Deformation",
+    "Gamma",
+    "deform",
+    "energy_matrix",
+    "foot_parameters",
+    "gamma_weights",
+]
+
+
+class DeformMode(StrEnum):
+    """How the control-point displacement is chosen (see the module docstring)."""
+
+    PAPER = "paper"
+    LEAST_NORM = "least-norm"
+    SMOOTH = "smooth"
+
+
+class Gamma(StrEnum):
+    """The paper-mode weights gamma_j, each falling with r = |u - t_j| / h_j.
+
+    t_j is control point j's node (Greville abscissa) and h_j the half-width of its basis
+    function's support, so r runs from 0 at the node to at most 2 at the support's end.
+    """
+
+    BASIS = "basis"  # gamma_j = N_j,k(u): Kaczmarz, converges to the least-norm solution
+    HAT = "hat"  # gamma_j = max(1 - r / 2, 0)
+    GAUSSIAN = "gaussian"  # gamma_j = exp(-r^2 / (2 * 0.5^2))
+
+
+class Correspondence(StrEnum):
+    """How each measured point gets the parameter u_i at which it is met (:func:`foot_parameters`)."""
+
+    CLOSEST = "closest"  # the paper: the closest point on the registered reference
+    NONRIGID = "nonrigid"  # the closest point on the reference first deformed towards the points
+
+
+#: The smooth mode fills the gap best on every preset (bench/bench_deformation.py, README).
+DEFAULT_MODE = DeformMode.SMOOTH
+
+#: Of the paper's family only ``basis`` converges (to a known limit, the least-norm solution).
+DEFAULT_GAMMA = Gamma.BASIS
+
+#: ``closest`` fails on every preset (edge points collapse onto a side, see foot_parameters).
+DEFAULT_CORRESPONDENCE = Correspondence.NONRIGID
+
+#: Width (in units of the half-support h_j) of the Gaussian gamma.
+_GAUSSIAN_SIGMA = 0.5
+
+#: Relative ridge on the energy matrix: far below any physical term, it only keeps the KKT
+#: matrix regular against round-off.
+_RIDGE = 1e-12
+
+#: Weight of the penalised fallback solve (relative), measured on the fan preset at 10 mm, where
+#: the target is measured more densely than the reference: 1e-6..1e-8 keep the gap error at 7 µm
+#: and the residual at the least-squares floor (0.7 µm); 1e-12 lets it oscillate by 4 mm.
+_PENALTY = 1e-8
+#: A direct solve moving control points by more than this many times the largest point offset
+#: (plus 1 mm) has blown up on nearly dependent constraints.
+_BLOWUP = 100.0
+
+#: Paper-mode sweeps per ``tol.deformation_max_iter``: Kaczmarz converges linearly (see above).
+_PAPER_SWEEPS_PER_ITER = 10
+#: A paper-mode residual this many times the starting one (plus 1 mm) has diverged.
+_DIVERGED = 1e3
+
+#: Stiffness schedule of the non-rigid fit behind the default correspondence (relative weights of
+#: the displacement's bending energy against the point-to-line data term), two steps each.
+_STIFFNESS = 10.0 ** np.arange(2.0, -7.0, -1.0)
+_STIFFNESS_STEPS = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Deformation:
+    """The deformed curve and how it was obtained.
+
+    Attributes
+    ----------
+    curve : BSpline
+        The deformed curve: the input's knots and degree, new control points.
+    max_residual : float
+        Largest distance of a measured point from the deformed curve, re-projected (mm).
+    iterations : int
+        Sweeps of the paper mode; 1 for the direct solves.
+    mode : DeformMode
+    displacement : (n_c, 2) float
+        Control-point displacements Delta c (read-only).
+    """
+
+    curve: BSpline
+    max_residual: float
+    iterations: int
+    mode: DeformMode
+    displacement: np.ndarray
+
+    def __post_init__(self) -> None:
+        d = np.array(self.displacement, dtype=np.float64)
+        d.flags.writeable = False
+        object.__setattr__(self, "displacement", d)
+
+
+def _as_points2(points, name: str) -> np.ndarray:
+    a = np.asarray(points, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise InputError(f"{name} must have shape (N, 2), got {a.shape}")
+    if len(a) == 0:
+        raise InputError(f"{name} is empty")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return a
+
+
+# --- the paper's gamma family -------------------------------------------------------------------
+
+
+def gamma_weights(curve: BSpline, u, indices, gamma: Gamma | str | Callable = DEFAULT_GAMMA):
+    """The paper's weights gamma_j of the control points ``indices`` for points at parameters u.
+
+    Parameters
+    ----------
+    curve : BSpline
+    u : (N,) float
+        Foot parameters.
+    indices : (N, k+1) int
+        The influencing control points, :func:`bladerepair.bspline.influencing_indices`.
+    gamma : Gamma or callable
+        A :class:`Gamma`, or ``f(r) -> weights`` of the normalised distance r (N, k+1) for another
+        decreasing law.
+
+    Returns
+    -------
+    (N, k+1) float
+        Nonnegative, at least one positive per row.
+    """
+    u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+    if not callable(gamma) and Gamma(gamma) is Gamma.BASIS:
+        return np.take_along_axis(basis_matrix(curve, u), indices, axis=1)
+    t, k = curve.t, curve.k
+    nodes = greville_nodes(curve)[indices]
+    half = (t[indices + k + 1] - t[indices]) / 2  # the support of N_j is [t_j, t_{j+k+1}]
+    d = np.abs(u[:, None] - nodes)
+    if is_closed(curve):
+        period = t[-k - 1] - t[k]
+        d = np.minimum(d, period - d)
+    r = d / half
+    if callable(gamma):
+        w = np.asarray(gamma(r), dtype=np.float64)
+    elif Gamma(gamma) is Gamma.HAT:
+        w = np.maximum(1.0 - r / 2, 0.0)
+    else:
+        w = np.exp(-0.5 * (r / _GAUSSIAN_SIGMA) ** 2)
+    if w.shape != r.shape or np.any(w < 0) or np.any(w.max(axis=1) <= 0):
+        raise InputError("gamma weights must be nonnegative with one positive per point")
+    return w
+
+
+# --- energy -------------------------------------------------------------------------------------
+
+
+def energy_matrix(curve: BSpline, order: int = 2, *, uniform: bool = True) -> np.ndarray:
+    """K with ``c^T K c`` = the energy integral |p^(r)|^2 of the curve with control points c.
+
+    Parameters
+    ----------
+    curve : BSpline
+    order : int
+        r, the derivative order, 1 to k.
+    uniform : bool
+        True (default): in the knot-index parameter, each knot span of unit length, so every span
+        counts alike whatever its length in u (an r-th derivative in u times h^r, integrated over
+        the span divided by h: the span's integral in u times h^(2r - 1)). False: in u itself.
+
+    Returns
+    -------
+    (n_c, n_c) float
+        Symmetric positive semi-definite; its null space (closed curve) is the constants.
+
+    Notes
+    -----
+    Gauss-Legendre with 5 nodes per span is exact: the r-th derivative of a degree-k B-spline is a
+    polynomial of degree k - r <= 4 on a span, its square of degree <= 8 < 2 * 5.
+    """
+    if not 1 <= order <= curve.k:
+        raise InputError(f"energy order must be between 1 and {curve.k}, got {order}")
+    t, k = curve.t, curve.k
+    a, b = t[k], t[-k - 1]
+    knots = np.unique(t[(t >= a) & (t <= b)])
+    gx, gw = np.polynomial.legendre.leggauss(5)
+    half = np.diff(knots) / 2
+    mid = (knots[:-1] + knots[1:]) / 2
+    x = (mid[:, None] + half[:, None] * gx[None, :]).ravel()
+    scale = (2 * half) ** (2 * order - 1) if uniform else np.ones_like(half)
+    w = (half[:, None] * gw[None, :] * scale[:, None]).ravel()
+    d = basis_matrix(curve, x, nu=order)
+    k_mat = d.T @ (w[:, None] * d)
+    return (k_mat + k_mat.T) / 2
+
+
+# --- correspondence -----------------------------------------------------------------------------
+
+
+def _nonrigid_fit(curve: BSpline, q: np.ndarray) -> BSpline:
+    """The reference deformed smoothly towards the points by non-rigid ICP with falling stiffness.
+
+    Each step projects the points onto the current curve and solves, for the control points c,
+
+        min  sum_i (n_i . (p_c(u_i) - q_i))^2  +  lam (c - c0)^T K (c - c0)
+
+    (point-to-line residuals, K the knot-index bending energy of the displacement), lam falling
+    from 1e2 to 1e-6 (relative to the data term), two steps each. Point-to-line lets the curve slide
+    along itself, so an edge arc is pulled onto the target's arc without any point-to-point
+    correspondence; the stiff start keeps the early steps smooth (Amberg et al. 2007).
+    """
+    c0 = np.array(control_points(curve), dtype=np.float64)
+    n_c = len(c0)
+    k_mat = energy_matrix(curve, 2)
+    k_mat = np.kron(np.eye(2), k_mat / np.mean(np.diag(k_mat)))
+    delta = np.zeros_like(c0)
+    for lam in _STIFFNESS:
+        for _ in range(_STIFFNESS_STEPS):
+            current = with_control_points(curve, c0 + delta)
+            u = project_points(current, q).u
+            t = current(u, 1)
+            n = np.c_[t[:, 1], -t[:, 0]] / np.linalg.norm(t, axis=1, keepdims=True)
+            b_mat = basis_matrix(curve, u)
+            jac = np.concatenate([b_mat * n[:, :1], b_mat * n[:, 1:]], axis=1)
+            a_mat = jac.T @ jac
+            scale = float(np.mean(np.diag(a_mat)))
+            lhs = a_mat + lam * scale * k_mat + _RIDGE * scale * np.eye(2 * n_c)
+            # solved for the displacement, not the control points: the late, weakly regularised
+            # systems are ill-conditioned, and their round-off then scales with the residuals
+            # (zero for points already on the curve), not with the coordinates
+            rhs = jac.T @ np.einsum("ij,ij->i", n, q - b_mat @ c0)
+            dv = np.linalg.solve(lhs, rhs)
+            delta = np.c_[dv[:n_c], dv[n_c:]]
+    return with_control_points(curve, c0 + delta)
+
+
+def foot_parameters(
+    curve: BSpline,
+    points2,
+    *,
+    correspondence: Correspondence | str = DEFAULT_CORRESPONDENCE,
+) -> np.ndarray:
+    """The parameter u_i on the reference at which each measured point is to be met.
+
+    Parameters
+    ----------
+    curve : BSpline
+        The registered reference curve.
+    points2 : (N, 2) float
+        Measured points, in any order.
+    correspondence : Correspondence
+        ``closest``: the foot of the closest point on the reference (the paper, section 6).
+        ``nonrigid`` (default): the foot of the closest point on the reference deformed smoothly
+        towards the points (:func:`_nonrigid_fit`); the knots being the same, its parameters are the
+        reference's.
+
+    Returns
+    -------
+    (N,) float
+
+    Notes
+    -----
+    Why not the closest point on the reference: adjacent sections differ at the edges by as much
+    as the edge radius (the turbine preset shortens its chord by 0.4 mm over 5 mm of height; its
+    trailing-edge radius is 0.55 mm). After registration the target's edge arc lies inside the
+    reference's, and the closest points of its points fall on the side beside the reference's arc:
+    five in one knot span, more constraints than its control points can meet, and no curve passes
+    through them. In the bench ``closest`` misses the tolerance in 10 of 18 cases (errors up to
+    5.5 mm); ``nonrigid`` meets it in all but the 3 where the target is measured more densely than
+    the reference, which no correspondence can meet (the least-squares floor there is 0.7 µm).
+    """
+    q = _as_points2(points2, "points2")
+    correspondence = Correspondence(correspondence)
+    if correspondence is Correspondence.CLOSEST or len(q) < 3:
+        return project_points(curve, q).u
+    return project_points(_nonrigid_fit(curve, q), q).u
+
+
+# --- diagnosis of infeasible constraint sets ----------------------------------------------------
+
+
+def _diagnosis(curve: BSpline, u: np.ndarray) -> str:
+    """Why B Delta c = V cannot be met well: too many points for the control points somewhere."""
+    n_c = n_control_points(curve)
+    k = curve.k
+    n = len(u)
+    if n > n_c:
+        return (
+            f"{n} measured points but the reference curve has only {n_c} control points: thin "
+            "the measured points or use a reference measured at least as densely"
+        )
+    span = influencing_indices(curve, u)[:, 0] % n_c  # the first influencing control point
+    counts = np.bincount(span, minlength=n_c)
+    closed = is_closed(curve)
+    ext = np.concatenate([counts, counts if closed else np.zeros_like(counts)])
+    cum = np.concatenate([[0], np.cumsum(ext)])
+    lengths = np.arange(1, n_c)
+    starts = np.arange(n_c)
+    window = cum[starts[None, :] + lengths[:, None]] - cum[starts[None, :]]
+    excess = window - (lengths[:, None] + k)
+    li, si = np.unravel_index(np.argmax(excess), excess.shape)
+    if excess[li, si] > 0:
+        length = int(lengths[li])
+        return (
+            f"{int(window[li, si])} measured points fall in {length} knot span(s) from "
+            f"u = {curve.t[k + si]:.4f}, which only {length + k} control points move: more "
+            "constraints than control points in a span; thin the measured points there or use "
+            "a reference measured more densely there"
+        )
+    # Schoenberg-Whitney holds, but a long run with more points than spans leaves the k spare
+    # control points to the whole run: the constraints are then nearly dependent.
+    dense = window - lengths[:, None]
+    li, si = np.unravel_index(np.argmax(dense), dense.shape)
+    if dense[li, si] >= 2:
+        length = int(lengths[li])
+        end = curve.t[k + (si + length) % n_c] if closed else curve.t[k + si + length]
+        return (
+            f"{int(window[li, si])} measured points fall in the {length} knot spans from "
+            f"u = {curve.t[k + si]:.4f} to {end:.4f}: the defective section is measured more "
+            "densely there than the reference (one knot per point); measure the reference at "
+            "least as densely, or thin the measured points there"
+        )
+    sv = np.linalg.svd(basis_matrix(curve, u), compute_uv=False)
+    return (
+        f"the point constraints are nearly dependent (condition number {sv[0] / sv[-1]:.3g}): "
+        "points crowd a few knot spans or two have nearly the same foot on the reference; thin "
+        "the measured points there"
+    )
+
+
+# --- the modes ----------------------------------------------------------------------------------
+
+
+def _solve_least_norm(b_mat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    sol, *_ = np.linalg.lstsq(b_mat, v, rcond=None)
+    return sol
+
+
+def _solve_smooth(b_mat: np.ndarray, v: np.ndarray, k_mat: np.ndarray) -> np.ndarray:
+    """min Delta c^T K Delta c (+ ridge) s.t. B Delta c = V, by the KKT system."""
+    n_c = k_mat.shape[0]
+    n = b_mat.shape[0]
+    scale = float(np.mean(np.diag(k_mat)))  # the objective's scale does not change its minimiser
+    h = k_mat / scale + _RIDGE * np.eye(n_c)
+    kkt = np.block([[h, b_mat.T], [b_mat, np.zeros((n, n))]])
+    rhs = np.vstack([np.zeros((n_c, v.shape[1])), v])
+    try:
+        sol = np.linalg.solve(kkt, rhs)
+    except np.linalg.LinAlgError:
+        sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=None)
+    return sol[:n_c]
+
+
+def _solve_penalised(b_mat: np.ndarray, v: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """min |B Delta c - V|^2 + mu Delta c^T W Delta c, mu = 1e-8 relative: never singular."""
+    a = b_mat.T @ b_mat
+    scale = float(np.mean(np.diag(a))) / float(np.mean(np.diag(weight)))
+    return np.linalg.solve(a + _PENALTY * scale * weight + _RIDGE * np.eye(len(a)), b_mat.T @ v)
+
+
+def _sane(delta: np.ndarray, v: np.ndarray) -> bool:
+    """False for a blown-up solve: control points moved by far more than any point has to."""
+    return bool(np.all(np.isfinite(delta)) and np.abs(delta).max() <= _BLOWUP * (np.abs(v).max() + 1.0))
+
+
+def _residual(curve: BSpline, c: np.ndarray, q: np.ndarray) -> float:
+    """Largest distance of the points from the curve with control points c (re-projected)."""
+    if not np.all(np.isfinite(c)):
+        return np.inf
+    return float(project_points(with_control_points(curve, c), q).distance.max())
+
+
+def _paper_sweeps(curve, c, q, u, gamma, tol, max_sweeps, reproject):
+    """The paper's sequential distribution; returns (control points, sweeps run, converged)."""
+    c = c.copy()
+    start = float(np.linalg.norm(q - basis_matrix(curve, u) @ c, axis=1).max())
+    for sweep in range(1, max_sweeps + 1):
+        if reproject and sweep > 1:
+            u = project_points(with_control_points(curve, c), q).u
+        if sweep == 1 or reproject:
+            idx = influencing_indices(curve, u)
+            basis = np.take_along_axis(basis_matrix(curve, u), idx, axis=1)
+            g = gamma_weights(curve, u, idx, gamma)
+            # d_j += gamma_j alpha V_e with alpha = |V| / sum(gamma N): the point lands exactly
+            share = g / np.einsum("ij,ij->i", g, basis)[:, None]
+        for i in range(len(q)):  # inherently sequential: each update sees the previous ones
+            j = idx[i]
+            c[j] += share[i][:, None] * (q[i] - basis[i] @ c[j])
+        resid = np.linalg.norm(np.einsum("ij,ijd->id", basis, c[idx]) - q, axis=1).max()
+        if not resid < _DIVERGED * (start + 1.0):  # the oblique laws can diverge (bench)
+            return c, sweep, False
+        if resid < tol:
+            return c, sweep, True
+    return c, max_sweeps, False
+
+
+def deform(
+    curve: BSpline,
+    points2,
+    *,
+    mode: DeformMode | str = DEFAULT_MODE,
+    tol: Tolerances | None = None,
+    gamma: Gamma | str | Callable = DEFAULT_GAMMA,
+    reproject: bool = False,
+    energy_order: int = 2,
+    correspondence: Correspondence | str = DEFAULT_CORRESPONDENCE,
+    max_sweeps: int | None = None,
+    check: bool = True,
+) -> Deformation:
+    """Deform a (registered) reference curve so that it passes through every measured point.
+
+    Parameters
+    ----------
+    curve : BSpline
+        The registered reference curve, 2D, closed.
+    points2 : (N, 2) float
+        Sound measured points of the defective section, in the same frame, in any order.
+    mode : DeformMode
+        ``"paper"``, ``"least-norm"`` or ``"smooth"`` (module docstring); default
+        :data:`DEFAULT_MODE`.
+    tol : Tolerances, optional
+        ``tol.deformation`` is the largest residual allowed (re-projected distance, mm).
+    gamma : Gamma or callable
+        Paper mode only: the weight law, see :class:`Gamma` and :func:`gamma_weights`.
+    reproject : bool
+        Paper mode only: re-project the points onto the current curve before each sweep (u_i are
+        otherwise fixed, as the direct modes have them).
+    energy_order : int
+        Smooth mode only: the derivative order r of the energy (2 bending, 3 measured worse).
+    correspondence : Correspondence
+        How the parameters u_i are found, see :func:`foot_parameters`.
+    max_sweeps : int, optional
+        Paper mode only: sweep limit; default ``10 * tol.deformation_max_iter``.
+    check : bool
+        Raise FitError when the tolerance is not met (default); False returns the result anyway
+        (``max_residual`` says how far off it is), for studies.
+
+    Returns
+    -------
+    Deformation
+
+    Raises
+    ------
+    FitError
+        When the deformed curve does not meet every point within ``tol.deformation``: too many
+        points for the control points somewhere, or the paper's sweeps too slow; the message says
+        which and what to do.
+
+    Examples
+    --------
+    >>> from bladerepair.bspline import interpolate_closed
+    >>> th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    >>> ref = interpolate_closed(np.c_[10 * np.cos(th), 3 * np.sin(th)])
+    >>> q = np.c_[10.2 * np.cos(th[::3]), 3.1 * np.sin(th[::3])]
+    >>> out = deform(ref, q, mode="smooth")
+    >>> bool(out.max_residual < 1e-4 and np.array_equal(out.curve.t, ref.t))
+    True
+    """
+    tol = Tolerances() if tol is None else tol
+    mode = DeformMode(mode)
+    q = _as_points2(points2, "points2")
+    if curve.c.ndim != 2 or curve.c.shape[1] != 2:
+        raise InputError(f"curve must be a 2D curve, its coefficients have shape {curve.c.shape}")
+    c0 = np.array(control_points(curve), dtype=np.float64)
+    u = foot_parameters(curve, q, correspondence=correspondence)
+    b_mat = basis_matrix(curve, u)
+    v = q - b_mat @ c0
+    iterations = 1
+    if mode is not DeformMode.PAPER:
+        weight = np.eye(len(c0)) if mode is DeformMode.LEAST_NORM else energy_matrix(curve, energy_order)
+        if mode is DeformMode.LEAST_NORM:
+            delta = _solve_least_norm(b_mat, v)
+        else:
+            delta = _solve_smooth(b_mat, v, weight)
+        if not _sane(delta, v) or _residual(curve, c0 + delta, q) >= tol.deformation:
+            # More points than the reference's knots can meet exactly (a denser plan than the
+            # reference's): the exact solve oscillates wildly; the penalised one stays at the
+            # least-squares floor, and the check below reports it.
+            fallback = _solve_penalised(b_mat, v, weight)
+            if _residual(curve, c0 + fallback, q) < _residual(curve, c0 + delta, q) or not _sane(delta, v):
+                delta = fallback
+    else:
+        sweeps = _PAPER_SWEEPS_PER_ITER * tol.deformation_max_iter if max_sweeps is None else max_sweeps
+        c, iterations, ok = _paper_sweeps(curve, c0, q, u, gamma, tol.deformation, sweeps, reproject)
+        delta = c - c0
+        if not ok and check:
+            raise FitError(
+                f"paper-mode deformation did not bring every point within {tol.deformation:g} mm in "
+                f"{iterations} sweeps: the sequential distribution converges like Kaczmarz's "
+                "method, slowly when there are about as many points as control points; use "
+                "--deform smooth or least-norm. Also: " + _diagnosis(curve, u)
+            )
+    new_curve = with_control_points(curve, c0 + delta)
+    residual = _residual(curve, c0 + delta, q)
+    if check and not residual < tol.deformation:
+        raise FitError(
+            f"{mode.value} deformation leaves a residual of {residual:.3g} mm "
+            f"(> {tol.deformation:g} mm): " + _diagnosis(curve, u)
+        )
+    return Deformation(
+        curve=new_curve,
+        max_residual=residual,
+        iterations=iterations,
+        mode=mode,
+        displacement=delta,
+    )
