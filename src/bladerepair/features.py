@@ -1,0 +1,426 @@
+"""Section features (paper section 5.1, step 3) and the usual section analysis.
+
+``section_features(section)`` measures a fitted (or repaired) :class:`~bladerepair.section.Section`;
+``point_features(points2, gaps)`` the ordered points of a *defective* section, which have a gap.
+Both return a frozen :class:`Features`; a feature that the points do not determine is ``None``,
+never a guess. The definitions are those of the synthetic blades (``bladerepair.synth``):
+
+leading / trailing edge (O1, r1 / O2, r2)
+    The edge is the run of points round the nose that lie on one conic
+    (:func:`bladerepair.section.fit_edge`). When a circle fits them (residual within 3x the
+    ellipse's, + 0.1 µm) the centre and radius are the least-squares circle's; otherwise the edge
+    is elliptical and the centre is the fitted ellipse's, the radius its semi-axis *across* the
+    edge (half the edge's width, the radius of the circle about that centre that touches the
+    ellipse at the ends of that axis). On a circular edge the two readings coincide.
+chord
+    Direction: the unit vector O1 -> O2. Length: the extent of the closed section along it.
+    Stagger: the angle of the chord direction from +x (degrees).
+maximum thickness
+    The diameter of the largest inscribed circle; its centre; its direction is the unit vector from
+    the contact on the pressure side to the contact on the suction side. At the maximum the two
+    contacts are diametrically opposite (a double normal of the section), so this direction is also
+    normal to the camber line there.
+camber line
+    Centres of the inscribed circles tangent to the suction side (the medial axis between the
+    sides), 65 points from the leading to the trailing edge.
+area, centroid
+    Of the region the closed curve bounds (Green's theorem, exact Gauss-Legendre quadrature on the
+    polynomial knot spans).
+
+For a defective section each feature is kept only where the points determine it: an edge whose run
+touches a gap has no circle, the chord needs both edges, the maximum thickness needs both contacts
+on sampled stretches (not on the curve bridging a gap), and the area, centroid and camber line need
+the whole section.
+
+References
+----------
+Lyu et al. (2017), section 5.1: O1, O2, chord L e_L, maximum thickness delta e_delta.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from bladerepair.bspline import project_points
+from bladerepair.errors import FitError, InputError
+from bladerepair.section import (
+    LEADING_EDGE,
+    SUCTION,
+    TRAILING_EDGE,
+    Circle,
+    Section,
+    _across,
+    _as_points2,
+    _camber_coordinates,
+    _spine,
+    _split,
+    edge_shape,
+    find_gaps,
+)
+
+__all__ = ["Features", "point_features", "section_features"]
+
+#: Contact parameters scanned for the inscribed circles (per side) and curve samples they are
+#: tested against: enough to seed Newton's method inside its basin; the result is then exact.
+_SCAN_CONTACTS = 65
+_SCAN_SAMPLES = 1024
+#: With a gap, the scanned discs this many steps either side of the thickest must touch sampled
+#: stretches only (5 % of the suction side each way).
+_MAX_NEIGHBOURS = 3
+# Gauss-Legendre nodes for the area integrals: the integrands (x^2 y' at most) are polynomials of
+# degree 14 on a knot span of the quintic, which 8 nodes integrate exactly.
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+
+
+def _frozen(a) -> np.ndarray | None:
+    if a is None:
+        return None
+    out = np.array(a, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Features:
+    """Features of one section, in its plane (mm); any may be None (not determined).
+
+    Attributes
+    ----------
+    le_center, te_center : (2,) float or None
+        Edge centres O1, O2.
+    le_radius, te_radius : float or None
+        Edge radii (the semi-axis across the edge for an elliptical edge).
+    chord_length : float or None
+        Extent of the section along ``chord_direction``.
+    chord_direction : (2,) float or None
+        Unit vector O1 -> O2.
+    max_thickness : float or None
+        Diameter of the largest inscribed circle.
+    max_thickness_center : (2,) float or None
+    max_thickness_direction : (2,) float or None
+        Unit vector from the pressure-side contact to the suction-side contact.
+    centroid : (2,) float or None
+        Area centroid.
+    area : float or None
+    stagger_deg : float or None
+        Angle of the chord direction from +x, degrees in (-180, 180].
+    camber_line : (65, 2) float or None
+        Medial axis between the sides, from the leading to the trailing edge.
+    le_shape, te_shape : {"circle", "ellipse"} or None
+        Which conic the edge is.
+    """
+
+    le_center: np.ndarray | None = None
+    le_radius: float | None = None
+    te_center: np.ndarray | None = None
+    te_radius: float | None = None
+    chord_length: float | None = None
+    chord_direction: np.ndarray | None = None
+    max_thickness: float | None = None
+    max_thickness_center: np.ndarray | None = None
+    max_thickness_direction: np.ndarray | None = None
+    centroid: np.ndarray | None = None
+    area: float | None = None
+    stagger_deg: float | None = None
+    camber_line: np.ndarray | None = None
+    le_shape: str | None = None
+    te_shape: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("le_center", "te_center", "chord_direction", "max_thickness_center",
+                     "max_thickness_direction", "centroid", "camber_line"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        for name in ("le_radius", "te_radius", "chord_length", "max_thickness", "area",
+                     "stagger_deg"):
+            value = getattr(self, name)
+            object.__setattr__(self, name, None if value is None else float(value))
+
+    #: Keys of ``to_dict``: the contract's nine (``sections.json``) first, then the others.
+    KEYS = ("le_center", "le_radius", "te_center", "te_radius", "chord_length", "chord_direction",
+            "max_thickness", "max_thickness_center", "stagger_deg", "max_thickness_direction",
+            "centroid", "area", "camber_line", "le_shape", "te_shape")
+
+    def to_dict(self) -> dict:
+        """JSON-ready values under the contract's names (lists, floats, str or None)."""
+        out = {}
+        for key in self.KEYS:
+            value = getattr(self, key)
+            out[key] = value.tolist() if isinstance(value, np.ndarray) else value
+        return out
+
+
+# --- geometry helpers ----------------------------------------------------------------------------
+
+
+def _inward(curve: BSpline, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points and inward unit normals (left of the counter-clockwise tangent)."""
+    d1 = curve(u, 1)
+    t = d1 / np.linalg.norm(d1, axis=1, keepdims=True)
+    return curve(u), np.column_stack([-t[:, 1], t[:, 0]])
+
+
+def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray):
+    """Largest discs inside the curve tangent to it at ``curve(u)``.
+
+    A disc tangent at p with inward normal n passes through q for radius |q - p|^2 / (2 (q - p).n);
+    the largest disc inside is the smallest such radius over the curve (samples q). Returns the
+    radii (parabola-refined in the sample index), centres and the parameter of the other contact.
+    """
+    p, n = _inward(curve, u)
+    rel = q[None, :, :] - p[:, None, :]
+    num = np.einsum("ijk,ijk->ij", rel, rel)
+    den = 2.0 * np.einsum("ijk,ik->ij", rel, n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
+    j = np.argmin(rho, axis=1)
+    rows = np.arange(len(u))
+    nq = len(q)
+    r0, r1, r2 = rho[rows, (j - 1) % nq], rho[rows, j], rho[rows, (j + 1) % nq]
+    curv = r0 - 2 * r1 + r2
+    ok = np.isfinite(curv) & (curv > 0)
+    shift = np.where(ok, 0.5 * (r0 - r2) / np.where(ok, curv, 1.0), 0.0)
+    radius = np.where(ok, r1 - 0.25 * (r0 - r2) * shift, r1)
+    step = uq[1] - uq[0]
+    return radius, p + radius[:, None] * n, np.mod(uq[j] + shift * step, 1.0)
+
+
+def _double_normal(curve: BSpline, u1: float, u2: float) -> tuple[np.ndarray, bool]:
+    """Newton's method for a double normal: (p1 - p2) . p1' = (p1 - p2) . p2' = 0."""
+    x = np.array([u1, u2], dtype=np.float64)
+    for _ in range(30):
+        p, d1, d2 = curve(x), curve(x, 1), curve(x, 2)
+        w = p[0] - p[1]
+        g = np.array([w @ d1[0], w @ d1[1]])
+        jac = np.array([[d1[0] @ d1[0] + w @ d2[0], -d1[1] @ d1[0]],
+                        [d1[0] @ d1[1], -d1[1] @ d1[1] + w @ d2[1]]])
+        try:
+            step = np.linalg.solve(jac, -g)
+        except np.linalg.LinAlgError:
+            return x, False
+        x = x + np.clip(step, -0.01, 0.01)
+        if np.max(np.abs(step)) < 1e-14:
+            return np.mod(x, 1.0), True
+    return np.mod(x, 1.0), bool(np.max(np.abs(step)) < 1e-10)
+
+
+def _in_intervals(u, intervals) -> np.ndarray:
+    """Whether each u lies strictly inside any of the (a, b) parameter intervals (modulo 1)."""
+    u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+    out = np.zeros(u.shape, bool)
+    for a, b in intervals:
+        width = (b - a) % 1.0
+        out |= ((u - a) % 1.0 > 0) & ((u - a) % 1.0 < width)
+    return out
+
+
+def _area_centroid(curve: BSpline) -> tuple[float, np.ndarray]:
+    """Area and centroid of the region bounded by a closed counter-clockwise curve (Green)."""
+    k = curve.k
+    knots = np.unique(curve.t[k:-k])
+    knots = knots[(knots >= 0) & (knots <= 1)]
+    half = np.diff(knots) / 2
+    x = ((knots[:-1] + knots[1:]) / 2)[:, None] + half[:, None] * _GL_X[None, :]
+    w = (half[:, None] * _GL_W[None, :]).ravel()
+    p, d = curve(x.ravel()), curve(x.ravel(), 1)
+    area = 0.5 * float(np.sum(w * (p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0])))
+    cx = float(np.sum(w * p[:, 0] ** 2 * d[:, 1])) / (2 * area)
+    cy = -float(np.sum(w * p[:, 1] ** 2 * d[:, 0])) / (2 * area)
+    return area, np.array([cx, cy])
+
+
+def _extent(curve: BSpline, direction: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """(min, max) of curve(u) . direction and the two parameters, Newton-refined from samples."""
+    u = np.linspace(0.0, 1.0, 4096, endpoint=False)
+    proj = curve(u) @ direction
+    x = u[[int(np.argmin(proj)), int(np.argmax(proj))]]
+    for _ in range(20):
+        g, dg = curve(x, 1) @ direction, curve(x, 2) @ direction
+        step = np.where(dg != 0, -g / np.where(dg != 0, dg, 1.0), 0.0)
+        x = x + np.clip(step, -1e-3, 1e-3)
+        if np.max(np.abs(step)) < 1e-15:
+            break
+    x = np.mod(x, 1.0)
+    values = curve(x) @ direction
+    return float(values[0]), float(values[1]), x
+
+
+def _edge(section: Section, name: str, gap_intervals) -> tuple[np.ndarray, float, str] | None:
+    """(centre, radius, shape) of an edge from the curve at the edge part's data parameters."""
+    lo, hi = section.part_range(name)
+    sites = section.part_knots(name)
+    # a gap inside the edge, or one that starts at a join (the edge may go on into it)
+    touching = any(min(abs(x - y) % 1.0, 1.0 - abs(x - y) % 1.0) < 1e-12
+                   for a, b in gap_intervals for x in (a, b) for y in (lo, hi))
+    if len(sites) < 3 or touching or np.any(_in_intervals(np.linspace(lo, hi, 64), gap_intervals)):
+        return None
+    pts = section.evaluate(sites)
+    try:
+        shape = edge_shape(pts)
+    except FitError:
+        return None
+    if isinstance(shape, Circle):
+        return np.asarray(shape.center), shape.radius, "circle"
+    mid = section.evaluate(np.array([(lo + hi) / 2]))[0]
+    tip = pts[int(np.argmax(np.linalg.norm(pts - shape.center, axis=1)))] if len(pts) else mid
+    return np.asarray(shape.center), _across(shape, tip), "ellipse"
+
+
+def _max_thickness(section: Section, gap_intervals):
+    """(diameter, centre, direction, camber line or None) or None when not determined."""
+    curve = section.curve
+    uq = np.linspace(0.0, 1.0, _SCAN_SAMPLES, endpoint=False)
+    q = curve(uq)
+    lo, hi = section.part_range(SUCTION)
+    us = np.linspace(lo, hi, _SCAN_CONTACTS)
+    radius, centres, other = _tangent_discs(curve, np.mod(us, 1.0), q, uq)
+    camber = centres.copy()
+    if section.part_names.index(SUCTION) == 3:  # the suction side runs TE -> LE
+        camber = camber[::-1]
+    inner = np.isfinite(radius)
+    if not np.any(inner):
+        return None
+    i = int(np.argmax(np.where(inner, radius, -np.inf)))
+    if gap_intervals:
+        # the maximum must be interior to a sampled stretch: a bridge over a gap lies inside the
+        # true outline, so a maximum next to it may only be the bridge's
+        sampled = ~(_in_intervals(np.mod(us, 1.0), gap_intervals) | _in_intervals(other, gap_intervals))
+        near = sampled[max(0, i - _MAX_NEIGHBOURS):i + _MAX_NEIGHBOURS + 1]
+        if i < _MAX_NEIGHBOURS or i > len(us) - 1 - _MAX_NEIGHBOURS or not near.all():
+            return None
+    x, converged = _double_normal(curve, float(np.mod(us[i], 1.0)), float(other[i]))
+    p = curve(x)
+    diameter = float(np.linalg.norm(p[0] - p[1]))
+    centre = (p[0] + p[1]) / 2
+    # a double normal is the largest inscribed circle only if no point of the curve is nearer
+    # its centre than its radius (the scan's best disc is the fallback otherwise)
+    nearest = float(project_points(curve, centre[None, :]).distance[0])
+    if not converged or nearest < 0.5 * diameter * (1 - 1e-7) or diameter < 2 * radius[i] * (1 - 1e-3):
+        centre, diameter = centres[i], 2 * float(radius[i])
+        x = np.array([np.mod(us[i], 1.0), other[i]])
+        p = curve(x)
+    if np.any(_in_intervals(x, gap_intervals)):
+        return None
+    # pressure -> suction: x[0] was scanned on the suction side
+    direction = p[0] - p[1]
+    direction /= np.linalg.norm(direction)
+    if np.any(_in_intervals(np.linspace(0, 1, 512, endpoint=False), gap_intervals)):
+        camber = None
+    return diameter, centre, direction, camber
+
+
+def _features(section: Section, gap_intervals) -> Features:
+    le = _edge(section, LEADING_EDGE, gap_intervals)
+    te = _edge(section, TRAILING_EDGE, gap_intervals)
+    out = {}
+    if le is not None:
+        out.update(le_center=le[0], le_radius=le[1], le_shape=le[2])
+    if te is not None:
+        out.update(te_center=te[0], te_radius=te[1], te_shape=te[2])
+    if le is not None and te is not None and np.linalg.norm(te[0] - le[0]) > 0:
+        direction = (te[0] - le[0]) / np.linalg.norm(te[0] - le[0])
+        lo, hi, at = _extent(section.curve, direction)
+        if not np.any(_in_intervals(at, gap_intervals)):
+            out.update(chord_length=hi - lo)
+        out.update(chord_direction=direction,
+                   stagger_deg=math.degrees(math.atan2(direction[1], direction[0])))
+    thickness = _max_thickness(section, gap_intervals)
+    if thickness is not None:
+        out.update(max_thickness=thickness[0], max_thickness_center=thickness[1],
+                   max_thickness_direction=thickness[2], camber_line=thickness[3])
+    if not gap_intervals:
+        area, centroid = _area_centroid(section.curve)
+        out.update(area=area, centroid=centroid)
+    return Features(**out)
+
+
+def _gap_intervals(section: Section, gaps) -> list[tuple[float, float]]:
+    m = len(section.points)
+    out = []
+    for i, j in gaps or ():
+        i, j = int(i) % m, int(j) % m
+        out.append((float(section.u[i]), float(section.u[j])))
+    return out
+
+
+def section_features(section: Section, *, gaps=None) -> Features:
+    """Features of a section curve (fitted, or repaired by deformation).
+
+    Parameters
+    ----------
+    section : Section
+    gaps : iterable of (i, i + 1), optional
+        Steps between ``section.points`` that bridge missing material (``find_gaps``); features
+        that depend on the curve there are None. Default: an intact section.
+
+    Returns
+    -------
+    Features
+
+    Notes
+    -----
+    The edges are fitted to the curve at the edge parts' data parameters, which for a fitted
+    section are the measured points themselves: on exact points of a circular edge the centre and
+    radius are exact to round-off. The other features come from the curve, whose deviation from
+    the measured shape (a few µm at CMM densities, see ``tests/test_section.py``) bounds their
+    error.
+
+    Examples
+    --------
+    >>> from bladerepair.section import fit_section
+    >>> from bladerepair.synth import measure, preset
+    >>> m = measure(preset("turbine"), [30.0], noise=0.0)
+    >>> f = section_features(fit_section(m.points[:, :2]))
+    >>> exact = m.sections[0].features()
+    >>> f.le_shape, round(f.le_radius, 9) == round(exact.le_radius, 9)
+    ('circle', True)
+    >>> abs(f.max_thickness - exact.max_thickness) < 1e-3
+    True
+    """
+    if not isinstance(section, Section):
+        raise InputError(f"section_features needs a Section, got {type(section).__name__}")
+    return _features(section, _gap_intervals(section, gaps))
+
+
+def point_features(points2, gaps=None, *, leading_edge_near=None, exponent: float = 0.5) -> Features:
+    """Features of the ordered points of a defective section (paper 5.1: Gamma' from its points).
+
+    Parameters
+    ----------
+    points2 : (m, 2) float
+        The sound points, in order round the section (``points2[order_points(points2)]``).
+    gaps : iterable of (i, i + 1), optional
+        The gaps between them (``find_gaps``, the default).
+    leading_edge_near : (2,) float, optional
+        A point near the leading edge (the reference section's O1): decides which end is the
+        leading edge when an edge is missing or the two radii are alike.
+    exponent : float
+        Parameterisation of the interpolant through the points.
+
+    Returns
+    -------
+    Features
+        The closed quintic through the points bridges each gap; features that would be read off
+        a bridge are None.
+
+    Raises
+    ------
+    InputError
+        Fewer than 10 points or bad values.
+    FitError
+        The points do not make a section (no sides between the edge runs).
+    """
+    p = _as_points2(points2, "points2")
+    if len(p) < 10:
+        raise InputError(f"a section needs at least 10 points, got {len(p)}")
+    gaps = find_gaps(p) if gaps is None else [(int(i), int(j)) for i, j in gaps]
+    spine = _spine(p)
+    t, _, _ = _camber_coordinates(p, spine)
+    section, shift = _split(p, t, height=0.0, exponent=exponent,
+                            leading_edge_near=leading_edge_near, gaps=gaps)
+    m = len(p)
+    shifted = [((i - shift) % m, (j - shift) % m) for i, j in gaps]
+    return _features(section, _gap_intervals(section, shifted))

@@ -1,0 +1,1415 @@
+"""The blade frame and the closed four-part section.
+
+One :class:`Frame` serves the whole blade: its ``axis`` is the stacking axis and ``e1``, ``e2``
+span the section planes, so the 2D coordinates of different sections are comparable and a
+registration between sections is a 2D rigid motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from bladerepair.bspline import (
+    Projection,
+    arc_length,
+    interpolate,
+    interpolate_closed,
+    parameterize,
+    project_points,
+    sample_arc_length,
+)
+from bladerepair.errors import FitError, InputError
+from bladerepair.tolerances import DEFAULT as DEFAULT_TOLERANCES
+from bladerepair.tolerances import Tolerances
+
+__all__ = [
+    "PART_NAMES",
+    "Circle",
+    "Edge",
+    "Ellipse",
+    "Frame",
+    "Section",
+    "edge_shape",
+    "find_gaps",
+    "fit_circle",
+    "fit_edge",
+    "fit_ellipse",
+    "fit_section",
+    "order_points",
+]
+
+
+# --- Frame ---------------------------------------------------------------------------------------
+
+#: Orthonormality tolerance of a Frame's axes: round-off of a few normalisations is ~1e-16.
+_FRAME_ATOL = 1e-9
+
+
+def _unit3(vector, name: str) -> np.ndarray:
+    """``vector`` as a (3,) float64 unit vector; ValueError if it is not 3 finite, nonzero numbers."""
+    v = np.asarray(vector, dtype=np.float64)
+    if v.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    largest = float(np.max(np.abs(v)))
+    if largest == 0.0:
+        raise ValueError(f"{name} must not be the zero vector")
+    v = v / largest  # scaled first, so that squaring cannot overflow
+    return v / np.linalg.norm(v)
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Frame:
+    """The blade frame: the stacking axis and two in-plane axes, right-handed.
+
+    Attributes
+    ----------
+    axis : (3,) float
+        Unit stacking axis; a section is a plane ``axis . p = height``.
+    e1, e2 : (3,) float
+        Unit in-plane axes with ``e1 x e2 = axis``. The 2D coordinates of a point are
+        ``(e1 . p, e2 . p)``.
+
+    The constructor checks that the three vectors are an orthonormal right-handed basis (to 1e-9)
+    and stores read-only float64 copies. Use :meth:`from_axis` to build one from the axis alone.
+
+    Examples
+    --------
+    >>> frame = Frame.from_axis((0, 0, 1))
+    >>> frame.e1.tolist(), frame.e2.tolist()
+    ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    >>> uv, height = frame.to_plane([[1.0, 2.0, 3.0]])
+    >>> uv.tolist(), height.tolist()
+    ([[1.0, 2.0]], [3.0])
+    """
+
+    axis: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+
+    def __post_init__(self) -> None:
+        vectors = {}
+        for name in ("axis", "e1", "e2"):
+            v = np.array(getattr(self, name), dtype=np.float64)  # a copy: the caller keeps theirs
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"Frame.{name} must be 3 finite numbers, got {v.tolist()}")
+            vectors[name] = v
+        basis = np.stack([vectors["e1"], vectors["e2"], vectors["axis"]])
+        if not np.allclose(basis @ basis.T, np.eye(3), rtol=0.0, atol=_FRAME_ATOL):
+            raise ValueError("Frame axes must be orthonormal unit vectors")
+        if np.linalg.det(basis) < 0.0:
+            raise ValueError("Frame must be right-handed: e1 x e2 = axis")
+        for name, v in vectors.items():
+            object.__setattr__(self, name, _frozen(v))
+
+    @classmethod
+    def from_axis(cls, axis=(0.0, 0.0, 1.0)) -> Frame:
+        """The frame of a stacking axis, in-plane axes chosen deterministically.
+
+        ``e1``, ``e2`` are the images of +x, +y under the smallest rotation that takes +z onto
+        ``axis`` (Rodrigues). So +z gives exactly e1 = +x, e2 = +y, an axis tilted slightly
+        from +z gives in-plane axes tilted slightly from +x, +y, and the choice is continuous in
+        ``axis`` everywhere except at -z, where the rotation is not unique and we take the half
+        turn about +x (e1 = +x, e2 = -y). Examples: +x gives e1 = -z, e2 = +y; +y gives e1 = +x,
+        e2 = -z.
+
+        Parameters
+        ----------
+        axis : (3,) float
+            Stacking direction, any nonzero length; it is normalised.
+
+        Returns
+        -------
+        Frame
+
+        Raises
+        ------
+        ValueError
+            If ``axis`` is not 3 finite numbers or is the zero vector.
+        """
+        a = _unit3(axis, "axis")
+        ax, ay, az = a
+        r2 = ax * ax + ay * ay
+        if r2 == 0.0:  # exactly +z or -z
+            e1 = np.array([1.0, 0.0, 0.0])
+        else:
+            # R x = x + (z x a) x x + ... = (1 - ax^2 / (1 + az), -ax ay / (1 + az), -ax).
+            # 1 + az = r2 / (1 - az) avoids the cancellation near -z.
+            one_plus_az = 1.0 + az if az >= 0.0 else r2 / (1.0 - az)
+            e1 = np.array([1.0 - ax * ax / one_plus_az, -ax * ay / one_plus_az, -ax])
+        e1 = e1 - (e1 @ a) * a  # re-orthogonalise against round-off
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        return cls(axis=a, e1=e1, e2=e2)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(3, 3) float: rows ``e1``, ``e2``, ``axis``; maps global coordinates to (u, v, height)."""
+        return np.stack([self.e1, self.e2, self.axis])
+
+    def to_plane(self, points3) -> tuple[np.ndarray, np.ndarray]:
+        """In-plane coordinates and heights of 3D points.
+
+        Parameters
+        ----------
+        points3 : (N, 3) float
+
+        Returns
+        -------
+        uv : (N, 2) float
+            ``(e1 . p, e2 . p)``.
+        height : (N,) float
+            ``axis . p``.
+        """
+        p = _as_array(points3, 3, "points3")
+        uvh = p @ self.matrix.T
+        return uvh[:, :2], uvh[:, 2]
+
+    def to_3d(self, uv, height) -> np.ndarray:
+        """3D points from in-plane coordinates and heights: ``u e1 + v e2 + height axis``.
+
+        Parameters
+        ----------
+        uv : (N, 2) float
+        height : float or (N,) float
+            One height for all points (a section plane) or one per point.
+
+        Returns
+        -------
+        (N, 3) float
+        """
+        q = _as_array(uv, 2, "uv")
+        h = np.asarray(height, dtype=np.float64)
+        if h.ndim == 0:
+            h = np.full(len(q), float(h))
+        elif h.shape != (len(q),):
+            raise ValueError(f"height must be a scalar or have shape ({len(q)},), got {h.shape}")
+        return q @ self.matrix[:2] + h[:, None] * self.axis
+
+    def to_3d_vectors(self, vectors2) -> np.ndarray:
+        """3D directions of in-plane vectors (tangents, normals): ``a e1 + b e2``.
+
+        Parameters
+        ----------
+        vectors2 : (N, 2) float
+
+        Returns
+        -------
+        (N, 3) float
+        """
+        return _as_array(vectors2, 2, "vectors2") @ self.matrix[:2]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Frame):
+            return NotImplemented
+        return bool(
+            np.array_equal(self.axis, other.axis)
+            and np.array_equal(self.e1, other.e1)
+            and np.array_equal(self.e2, other.e2)
+        )
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.axis.tolist()), tuple(self.e1.tolist()), tuple(self.e2.tolist())))
+
+    def __repr__(self) -> str:
+        def fmt(v: np.ndarray) -> str:
+            return "(" + ", ".join(f"{x + 0.0:.6g}" for x in v) + ")"  # + 0.0: no "-0"
+
+        return f"Frame(axis={fmt(self.axis)}, e1={fmt(self.e1)}, e2={fmt(self.e2)})"
+
+
+def _as_array(x, width: int, name: str) -> np.ndarray:
+    """``x`` as a float64 (N, width) array; ValueError naming ``name`` otherwise."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != width:
+        raise ValueError(f"{name} must have shape (N, {width}), got {a.shape}")
+    return a
+
+
+# --- end of Frame --------------------------------------------------------------------------------
+
+
+# --- Section (section engineer) ------------------------------------------------------------------
+#
+# From the unordered points of one section to the closed four-part curve of the paper (section 3):
+#
+# 1. ``order_points``: order the points round the section (any input row order). The points are
+#    mapped to "camber coordinates" (t, d) -- arc length along a smooth rough camber line (the
+#    spine) and signed distance from it -- and the order is the shortest *bitonic* tour in those
+#    coordinates (Bentley's dynamic programme): one path from the leading end to the trailing end
+#    along one side, back along the other. Unbending the blade first is what makes the shortest tour
+#    the right one on thin trailing edges (sides 0.3 mm apart, points 2 mm apart along them), on
+#    sections cambered by 100 degrees and more (not star-shaped about any point) and across gaps.
+# 2. ``fit_section``: one closed periodic quintic through the ordered points (``bspline``), then the
+#    leading and trailing edges: each edge is the run of points round its nose that lie on one conic
+#    (circle or ellipse) within tolerance; the four joins are the data points that end those runs.
+# 3. ``Section``: the closed curve and its joins; ``part(name)`` is the paper's open quintic of a
+#    part, equal to the closed curve's piece (uniqueness of the interpolant in that spline space).
+
+#: Order of the parts in ``Section.part_names``: the sides take their names from the geometry.
+LEADING_EDGE, TRAILING_EDGE, SUCTION, PRESSURE = "leading_edge", "trailing_edge", "suction", "pressure"
+PART_NAMES = (LEADING_EDGE, SUCTION, TRAILING_EDGE, PRESSURE)
+
+#: Fewest points of a section: at least 3 on each edge arc and 2 more on each side.
+MIN_SECTION_POINTS = 10
+
+#: A point belongs to an edge when its distance from the edge's conic is below
+#: ``max(EDGE_TOLERANCE, EDGE_NOISE_FACTOR * rms)`` (mm), rms being the conic fit's residual. The
+#: first side point past a tangent join lies ``s^2 (1/r - kappa_side) / 2`` off the continued edge
+#: (s its distance from the join): 0.5 mm for s = 1 mm, r = 0.5 mm, and still 25 µm at s = 0.1 mm,
+#: so 20 µm separates edge from side for every CMM spacing above 0.1 mm, while a 1 µm probe noise
+#: (rms ~ 1 µm) stays far below it.
+EDGE_TOLERANCE = 0.005
+EDGE_NOISE_FACTOR = 5.0
+#: An edge run never takes more than this fraction of the section's points, nor points farther
+#: from its nose than this fraction of the camber length (a circular leading edge tangent to thick
+#: sides reaches ~15 %; the synthetic presets' edges 2-7 %).
+_EDGE_MAX_FRACTION = 0.45
+_EDGE_MAX_DEPTH = 0.2
+#: A step between consecutive points is a gap when it exceeds this many times the larger of the
+#: median steps just before and just after it (``find_gaps``).
+GAP_FACTOR = 3.0
+_GAP_WINDOW = 4
+#: A step that skips an edge's nose is short (about the local thickness, which may be less than
+#: the side spacing) but turns the outline by most of 180 degrees at its two ends. It is a gap from
+#: half the local spacing when that turning exceeds 120 degrees: an edge arc sampled by 5 points
+#: turns 90 degrees per step, by 7 points (the synthetic CMM's fewest) 60, and its steps are far
+#: shorter than the sides'.
+_GAP_NOSE_FACTOR = 0.5
+_GAP_NOSE_TURN = 2 * np.pi / 3
+
+
+def _as_points2(points, name: str) -> np.ndarray:
+    """``points`` as a finite float64 (N, 2) array; InputError naming ``name`` otherwise."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise InputError(f"{name} must have shape (N, 2), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return p
+
+
+def _signed_area(p: np.ndarray) -> float:
+    """Signed area of the closed polygon p (> 0 counter-clockwise), shoelace formula."""
+    q = np.roll(p, -1, axis=0)
+    return 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
+
+
+# --- ordering ------------------------------------------------------------------------------------
+
+#: Nodes of the spine polyline. The spine is a cubic, so 96 nodes follow it to ~1e-4 of its length.
+_SPINE_NODES = 96
+
+
+def _farthest_pair(p: np.ndarray) -> tuple[int, int]:
+    """Indices of the two points farthest apart (the diameter; ends of a blade section)."""
+    try:
+        hull = ConvexHull(p).vertices
+    except QhullError:
+        raise InputError("the section's points are collinear or coincide: not a closed section") from None
+    h = p[hull]
+    d2 = np.sum((h[:, None, :] - h[None, :, :]) ** 2, axis=-1)
+    i, j = np.unravel_index(int(np.argmax(d2)), d2.shape)
+    return int(hull[i]), int(hull[j])
+
+
+def _geodesic_fraction(p: np.ndarray, a: int, b: int) -> np.ndarray:
+    """tau = g_a / (g_a + g_b): graph-geodesic position between the ends a and b (kNN graph).
+
+    Geodesics follow the blade whatever its camber, so tau is a first coordinate along it where
+    any straight line fails (a section cambered by 100 degrees wraps round its own chord).
+    """
+    m = len(p)
+    k = min(8, m - 1)
+    dist, nb = cKDTree(p).query(p, k + 1)
+    rows = np.repeat(np.arange(m), k)
+    graph = coo_matrix((dist[:, 1:].ravel(), (rows, nb[:, 1:].ravel())), shape=(m, m)).tocsr()
+    graph = graph.maximum(graph.T)
+    if connected_components(graph, directed=False)[0] > 1:  # clusters: join them by the MST
+        mst = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1))
+        graph = graph.maximum(mst).maximum(mst.T)
+    g = dijkstra(graph, directed=False, indices=[a, b])
+    return g[0] / (g[0] + g[1])
+
+
+def _cubic_through(s: np.ndarray, values: np.ndarray, ends: tuple[int, int]) -> np.ndarray:
+    """The spine: a least-squares cubic in s in [0, 1] that (nearly) passes through the two ends.
+
+    A cubic cannot wiggle: both sides stay monotone along it, which is all the bitonic tour needs.
+    """
+    w = np.ones(len(s))
+    w[list(ends)] = 100.0
+    design = np.vander(s, 4)
+    coef = np.linalg.lstsq(design * w[:, None], values * w[:, None], rcond=None)[0]
+    return np.vander(np.linspace(0.0, 1.0, _SPINE_NODES), 4) @ coef
+
+
+def _camber_coordinates(p: np.ndarray, spine: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(t, d, length): arc length along the spine polyline (extended past its ends along the end
+    tangents) and signed distance from it (left of the spine direction > 0)."""
+    seg = np.diff(spine, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    tangent = seg / length[:, None]
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    k = len(seg)
+    # the nearest polyline node, then the segments either side of it
+    _, node = cKDTree(spine).query(p)
+    cand = np.stack([np.clip(node - 1, 0, k - 1), np.clip(node, 0, k - 1)], axis=1)  # (N, 2)
+    rel = p[:, None, :] - spine[cand]
+    w = np.einsum("nij,nij->ni", rel, seg[cand]) / length[cand] ** 2
+    wc = np.clip(w, 0.0, 1.0)
+    diff = rel - wc[..., None] * seg[cand]
+    pick = np.argmin(np.einsum("nij,nij->ni", diff, diff), axis=1)
+    n = np.arange(len(p))
+    j = cand[n, pick]
+    wj = w[n, pick]
+    extended = ((j == 0) & (wj < 0)) | ((j == k - 1) & (wj > 1))
+    wj = np.where(extended, wj, wc[n, pick])
+    r = rel[n, pick]
+    d = tangent[j, 0] * r[:, 1] - tangent[j, 1] * r[:, 0]
+    return cum[j] + wj * length[j], d, float(cum[-1])
+
+
+def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarray:
+    """Points of the midline: in slabs across the spine, the middle of the extreme offsets.
+
+    The middle of the extremes does not depend on how many points each side has. A slab whose
+    offsets form one cluster (a gap has removed the other side there) gives no point.
+    """
+    t, d, total = _camber_coordinates(p, spine)
+    inside = (t > 0) & (t < total)
+    edges = np.linspace(0.0, total, n_slabs + 1)
+    slab = np.clip(np.searchsorted(edges, t[inside], side="right") - 1, 0, n_slabs - 1)
+    ds = d[inside]
+    dmax = np.full(n_slabs, -np.inf)
+    dmin = np.full(n_slabs, np.inf)
+    np.maximum.at(dmax, slab, ds)
+    np.minimum.at(dmin, slab, ds)
+    count = np.bincount(slab, minlength=n_slabs)
+    order = np.lexsort((ds, slab))
+    so, do = slab[order], ds[order]
+    same = so[1:] == so[:-1]
+    widest = np.zeros(n_slabs)
+    np.maximum.at(widest, so[1:][same], np.diff(do)[same])
+    ok = count >= 2
+    ok[[0, -1]] = False  # the nose slabs cut the edges obliquely; the ends are fixed anyway
+    ok &= (count < 3) | (widest >= 0.5 * np.where(ok, dmax - dmin, 0.0))
+    centre = (edges[:-1] + edges[1:])[ok] / 2
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(spine, axis=0), axis=1))])
+    base = np.column_stack([np.interp(centre, cum, spine[:, 0]), np.interp(centre, cum, spine[:, 1])])
+    step = np.diff(spine, axis=0)
+    mids = (cum[:-1] + cum[1:]) / 2
+    tan = np.column_stack([np.interp(centre, mids, step[:, 0]), np.interp(centre, mids, step[:, 1])])
+    tan /= np.linalg.norm(tan, axis=1)[:, None]
+    normal = np.column_stack([-tan[:, 1], tan[:, 0]])
+    return base + ((dmax[ok] + dmin[ok]) / 2)[:, None] * normal
+
+
+def _spine(p: np.ndarray) -> np.ndarray:
+    """A rough camber line from one end of the section to the other, (_SPINE_NODES, 2)."""
+    m = len(p)
+    a, b = _farthest_pair(p)
+    spine = _cubic_through(_geodesic_fraction(p, a, b), p, (a, b))
+    n_slabs = int(np.clip(m // 5, 6, 30))
+    for _ in range(2):
+        nodes = np.vstack([p[a], _slab_midpoints(p, spine, n_slabs), p[b]])
+        step = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(step)])
+        spine = _cubic_through(s / s[-1], nodes, (0, len(nodes) - 1))
+    return spine
+
+
+def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Shortest bitonic tour (Bentley; Cormen et al., problem 15-3) of points sorted by t.
+
+    B(i, j), i < j, is the shortest pair of t-monotone paths that cover points 0..j and end at i and
+    j. With S the running length of the path through consecutive points, B(i, j) = C(i) + S(j) -
+    S(i + 1) for i < j - 1, so only C(j - 1) = B(j - 1, j) = min_k B(k, j - 1) + |p_k p_j| is new at
+    each j: one vector minimum per point, O(m^2) work in all.
+
+    Returns
+    -------
+    (m,) int
+        The tour as indices into the sorted points, starting at 0.
+    """
+    m = len(t)
+    pts = np.column_stack([t, d])
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    run = np.concatenate([[0.0], np.cumsum(step)])  # S(j): length of the path 0 -> 1 -> ... -> j
+    e = np.empty(m)  # E(k) = C(k) - S(k + 1)
+    choice = np.zeros(m, dtype=np.int64)
+    e[0] = step[0] - run[1]  # C(0) = B(0, 1) = |p0 p1|
+    for j in range(2, m):
+        cand = e[: j - 1] + np.hypot(t[: j - 1] - t[j], d[: j - 1] - d[j])
+        k = int(np.argmin(cand))
+        choice[j] = k
+        e[j - 1] = run[j - 1] + cand[k] - run[j]
+    # walk back from the state (m - 2, m - 1), closed by the edge between them
+    nxt = np.full((m, 2), -1, dtype=np.int64)
+    fill = np.zeros(m, dtype=np.int64)
+
+    def link(u: int, v: int) -> None:
+        nxt[u, fill[u]] = v
+        nxt[v, fill[v]] = u
+        fill[u] += 1
+        fill[v] += 1
+
+    link(m - 2, m - 1)
+    i, j = m - 2, m - 1
+    while j > 1:
+        if i == j - 1:
+            k = int(choice[j])
+            link(k, j)
+            i, j = k, j - 1
+        else:
+            link(j - 1, j)
+            j -= 1
+    link(0, 1)
+    tour = np.empty(m, dtype=np.int64)
+    tour[0], tour[1] = 0, nxt[0, 0]
+    for n in range(2, m):
+        a, b = nxt[tour[n - 1]]
+        tour[n] = a if a != tour[n - 2] else b
+    return tour
+
+
+def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
+    """Pairs of non-adjacent edges (i, i+1), (j, j+1) of the closed polygon p that cross.
+
+    Edges listed in ``skip`` (by their first index) are left out: a gap's bridging edge may cut
+    across the section without the order being wrong.
+    """
+    m = len(p)
+    q = np.roll(p, -1, axis=0)
+    keep = np.ones(m, bool)
+    keep[list(skip)] = False
+    idx = np.flatnonzero(keep)
+    if idx.size < 3:
+        return []
+    length = np.linalg.norm(q[idx] - p[idx], axis=1)
+    pairs = cKDTree((p[idx] + q[idx]) / 2).query_pairs(float(length.max()) * (1 + 1e-9),
+                                                        output_type="ndarray")
+    if pairs.size == 0:
+        return []
+    i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
+    adjacent = (np.abs(i - j) == 1) | (np.abs(i - j) == m - 1)
+    i, j = i[~adjacent], j[~adjacent]
+
+    def orient(a, b, c):
+        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+    a, b, c, dd = p[i], q[i], p[j], q[j]
+    cross = (orient(a, b, c) * orient(a, b, dd) < 0) & (orient(c, dd, a) * orient(c, dd, b) < 0)
+    return [(int(x), int(y)) for x, y in zip(i[cross], j[cross], strict=True)]
+
+
+def _order(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(index, spine, t): the counter-clockwise order, the rough camber line, and each ordered
+    point's arc-length coordinate along it (extended past its ends)."""
+    m = len(p)
+    if m < 4:
+        raise InputError(f"a closed section needs at least 4 points, got {m}")
+    spine = _spine(p)
+    t, d, _ = _camber_coordinates(p, spine)
+    by_t = np.argsort(t, kind="stable")
+    index = by_t[_bitonic_tour(t[by_t], d[by_t])]
+    if _signed_area(p[index]) < 0:
+        index = np.roll(index[::-1], 1)  # keep the first point first
+    ordered = p[index]
+    crossings = _crossings(ordered, skip=[i for i, _ in find_gaps(ordered)])
+    if crossings:
+        i, j = crossings[0]
+        raise FitError(
+            f"cannot order the section's {m} points: the ordered polygon crosses itself "
+            f"(edge {i}-{(i + 1) % m} crosses edge {j}-{(j + 1) % m} near "
+            f"({ordered[i, 0]:.4g}, {ordered[i, 1]:.4g})); the section is too sparsely sampled "
+            "for its thickness there"
+        )
+    return index, spine, t[index]
+
+
+def order_points(points2) -> np.ndarray:
+    """Order the unordered points of one section round the closed section, counter-clockwise.
+
+    Parameters
+    ----------
+    points2 : (m, 2) float
+        The points of one section in its plane, in any order. A defective section may miss a
+        stretch (up to about 40 % of a side, or across an edge): the two points either side of the
+        gap become neighbours.
+
+    Returns
+    -------
+    (m,) int
+        ``points2[index]`` runs round the section counter-clockwise (positive signed area),
+        starting at one of its two ends (the leading or the trailing edge).
+
+    Raises
+    ------
+    InputError
+        Fewer than 4 points, non-finite values, or all points on one line.
+    FitError
+        The ordered polygon crosses itself away from any gap: the section is too sparsely sampled
+        for its shape (typically sides sampled more than ~5x coarser than the local thickness
+        near a thin edge).
+
+    Notes
+    -----
+    1. The two points farthest apart are the rough edges a, b. Their geodesic distances in the
+       8-nearest-neighbour graph give every point a first position tau along the blade; a
+       least-squares cubic x(tau), y(tau) pinned at a and b is the first spine.
+    2. Twice: in slabs across the spine, the middle of the extreme offsets is a midline point
+       (slabs with one side only, from a gap, are skipped); a cubic through a, those points and b
+       is the next spine.
+    3. Each point gets camber coordinates (t, d) -- arc length along the spine, extended straight
+       past its ends, and signed offset -- and the order is the shortest bitonic tour in (t, d):
+       out along one side, back along the other. In unbent coordinates the sides are nearly
+       straight, so a jump across the thickness (the failure of nearest-neighbour chaining at a
+       thin trailing edge) or across a gap to the other side always lengthens the tour.
+    4. The tour is checked to be a simple polygon (gap edges excepted) and turned counter-clockwise.
+
+    Measured on analytic sections in ``tests/test_section.py`` (camber 0-140 degrees, trailing
+    edges down to 0.16 mm thick, 10-40 points a side, edges of 3-7 points, spacing jittered by
+    +-45 %, 1-10 µm noise, one side 4x denser than the other, 40 % of a side or an edge
+    missing) and on every synthetic preset: all ordered correctly but one, a 40 %-thick section
+    at 10 points a side with 40 % of a side missing from its leading edge on (there the right
+    and a wrong tour differ in length by 1e-9 of it). At 6-8 points a side a gap fails in
+    9 of 352 cases; intact sections still order. The dynamic programme is O(m^2): the whole
+    ordering takes ~5 ms for 80 points and ~17 ms for 400 on a shared 2-core machine.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> phi = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    >>> ring = np.c_[10 * np.cos(phi), np.sin(phi)]
+    >>> index = order_points(ring[np.random.default_rng(0).permutation(40)])
+    >>> len(index), len(set(index.tolist()))
+    (40, 40)
+    """
+    return _order(_as_points2(points2, "points2"))[0]
+
+
+def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, int]]:
+    """Steps between consecutive ordered points that are anomalously long: the gaps of a defect.
+
+    Parameters
+    ----------
+    ordered_points : (m, 2) float
+        Points in order round the section (``points2[order_points(points2)]``).
+    factor : float
+        A step (i, i + 1) is a gap when it is longer than ``factor`` times the larger of the median
+        of the 4 steps before it and the median of the 4 steps after it (taking the larger side
+        lets the spacing change, dense edge arcs to sparse sides, without a false gap), or longer
+        than half that while the outline turns by more than 120 degrees at its two ends (a
+        missing nose: the points either side are about a thickness apart).
+
+    Returns
+    -------
+    list of (int, int)
+        ``(i, (i + 1) % m)`` for each gap, in order; empty for an intact section.
+
+    Notes
+    -----
+    A missing stretch on a side shorter than 3 local spacings is not found (it is not
+    distinguishable from uneven sampling), nor is an edge sampled by fewer than 4 points told from
+    a missing one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> phi = np.r_[np.linspace(0, 4, 30), np.linspace(5.5, 6.2, 6)]
+    >>> find_gaps(np.c_[np.cos(phi), np.sin(phi)])
+    [(29, 30)]
+    """
+    p = _as_points2(ordered_points, "ordered_points")
+    m = len(p)
+    if m < 3:
+        return []
+    step = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
+    w = min(_GAP_WINDOW, (m - 1) // 2)
+    offsets = np.arange(1, w + 1)
+    before = np.median(step[(np.arange(m)[:, None] - offsets[None, :]) % m], axis=1)
+    after = np.median(step[(np.arange(m)[:, None] + offsets[None, :]) % m], axis=1)
+    local = np.maximum(before, after)
+    # the polygon's turning at both ends of each step: a step that skips an edge's nose turns the
+    # outline by most of 180 degrees while being only ~2 side spacings long
+    edge_vec = np.roll(p, -1, axis=0) - p
+    heading = np.arctan2(edge_vec[:, 1], edge_vec[:, 0])
+    turn = np.abs(np.mod(heading - np.roll(heading, 1) + np.pi, 2 * np.pi) - np.pi)  # at vertex i
+    across = turn + np.roll(turn, -1)  # at both ends of step i
+    gap = (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
+    return [(int(i), int((i + 1) % m)) for i in np.flatnonzero(gap)]
+
+
+# --- edges: circles and conics -------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Circle:
+    """A least-squares circle.
+
+    Attributes
+    ----------
+    center : (2,) float
+    radius : float
+    rms : float
+        Root mean square of the geometric residuals (mm).
+    max_residual : float
+        Largest geometric residual |distance to centre - radius| (mm).
+    """
+
+    center: np.ndarray
+    radius: float
+    rms: float
+    max_residual: float
+
+
+def fit_circle(points) -> Circle:
+    """Least-squares circle: algebraic (Kasa) start, then Gauss-Newton on the geometric distances.
+
+    Parameters
+    ----------
+    points : (n, 2) float
+        n >= 3 points, not all on a line.
+
+    Returns
+    -------
+    Circle
+
+    Raises
+    ------
+    FitError
+        Fewer than 3 points or collinear points.
+
+    References
+    ----------
+    Kasa, A circle fitting procedure and its error analysis, IEEE Trans. Instrum. Meas. 25 (1976).
+    Chernov, Circular and Linear Regression (2010), ch. 4 (geometric fit by Gauss-Newton).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = np.linspace(0, 2, 7)
+    >>> c = fit_circle(np.c_[1 + 2 * np.cos(a), -1 + 2 * np.sin(a)])
+    >>> np.round(c.center, 12).tolist(), round(c.radius, 12)
+    ([1.0, -1.0], 2.0)
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
+        raise FitError(f"a circle needs at least 3 points (n, 2), got shape {p.shape}")
+    mean, c, r = _kasa(p)
+    q = p - mean
+    for _ in range(20):
+        rel = q - c
+        dist = np.linalg.norm(rel, axis=1)
+        res = dist - r
+        jac = np.column_stack([-rel / dist[:, None], -np.ones(len(q))])
+        step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))  # 3x3 normal equations
+        c = c + step[:2]
+        r += float(step[2])
+        if np.max(np.abs(step)) < 1e-13 * max(r, 1.0):
+            break
+    res = np.linalg.norm(q - c, axis=1) - r
+    return Circle(center=_frozen(c + mean), radius=abs(r), rms=float(np.sqrt(np.mean(res**2))),
+                  max_residual=float(np.max(np.abs(res))))
+
+
+def _kasa(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Algebraic circle (Kasa): (origin, centre relative to it, radius); FitError if collinear."""
+    mean = p.mean(axis=0)
+    q = p - mean  # centred: the normal equations stay well conditioned far from the origin
+    a = np.column_stack([2 * q, np.ones(len(q))])
+    sol, _, rank, _ = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)
+    if rank < 3 or sol[2] + sol[:2] @ sol[:2] <= 0:
+        raise FitError("cannot fit a circle: the points are collinear")
+    return mean, sol[:2], float(np.sqrt(sol[2] + sol[:2] @ sol[:2]))
+
+
+@dataclass(frozen=True, slots=True)
+class Ellipse:
+    """An ellipse ``center + a cos(psi) axis + b sin(psi) rot90(axis)``.
+
+    Attributes
+    ----------
+    center : (2,) float
+    axis : (2,) float
+        Unit direction of the semi-axis ``a``.
+    a, b : float
+        Semi-axes along ``axis`` and across it.
+    rms : float
+        Root mean square of the (Sampson, first-order geometric) residuals of the fit (mm).
+    """
+
+    center: np.ndarray
+    axis: np.ndarray
+    a: float
+    b: float
+    rms: float
+
+
+def _fit_conic(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Direct least-squares ellipse (Halir & Flusser 1998) in centred, scaled coordinates.
+
+    Returns (coefficients (6,) of A x^2 + B xy + C y^2 + D x + E y + F in the scaled frame,
+    origin, scale). Raises FitError when no ellipse fits (fewer than 5 points, degenerate).
+    """
+    if len(p) < 5:
+        raise FitError(f"a conic needs at least 5 points, got {len(p)}")
+    origin = p.mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum((p - origin) ** 2, axis=1))))
+    q = (p - origin) / scale
+    x, y = q[:, 0], q[:, 1]
+    d1 = np.column_stack([x * x, x * y, y * y])
+    d2 = np.column_stack([x, y, np.ones(len(q))])
+    s1, s2, s3 = d1.T @ d1, d1.T @ d2, d2.T @ d2
+    try:
+        tmat = -np.linalg.solve(s3, s2.T)
+    except np.linalg.LinAlgError:
+        raise FitError("cannot fit a conic: the points are collinear") from None
+    mmat = s1 + s2 @ tmat
+    mmat = np.array([mmat[2] / 2, -mmat[1], mmat[0] / 2])  # C1^-1 M, C1 the ellipse constraint
+    _, vec = np.linalg.eig(mmat)
+    vec = np.real(vec)
+    cond = 4 * vec[0] * vec[2] - vec[1] ** 2
+    good = np.flatnonzero(cond > 0)
+    if good.size == 0:
+        raise FitError("the points do not lie on an ellipse")
+    a1 = vec[:, good[np.argmax(cond[good])]]
+    coef = np.concatenate([a1, tmat @ a1])
+    return coef / np.linalg.norm(coef), origin, scale
+
+
+def _conic_distance(coef: np.ndarray, origin: np.ndarray, scale: float, p: np.ndarray) -> np.ndarray:
+    """Sampson distance (mm) of points from a conic: |Q(p)| / |grad Q(p)|."""
+    q = (p - origin) / scale
+    x, y = q[:, 0], q[:, 1]
+    a, b, c, d, e, f = coef
+    value = a * x * x + b * x * y + c * y * y + d * x + e * y + f
+    gx, gy = 2 * a * x + b * y + d, b * x + 2 * c * y + e
+    return np.abs(value) / np.maximum(np.hypot(gx, gy), 1e-300) * scale
+
+
+def _ellipse_of(coef: np.ndarray, origin: np.ndarray, scale: float, rms: float) -> Ellipse:
+    a, b, c, d, e, f = coef
+    m2 = np.array([[a, b / 2], [b / 2, c]])
+    centre = np.linalg.solve(2 * m2, -np.array([d, e]))
+    f0 = f + 0.5 * (d * centre[0] + e * centre[1])
+    lam, vec = np.linalg.eigh(m2)
+    if not (np.all(lam * -f0 > 0)):
+        raise FitError("the fitted conic is not a real ellipse")
+    semi = np.sqrt(-f0 / lam) * scale
+    return Ellipse(center=_frozen(origin + centre * scale), axis=_frozen(vec[:, 0].copy()),
+                   a=float(semi[0]), b=float(semi[1]), rms=rms)
+
+
+def fit_ellipse(points) -> Ellipse:
+    """Least-squares ellipse (direct, Halir & Flusser 1998); residuals as Sampson distances.
+
+    Parameters
+    ----------
+    points : (n, 2) float
+        n >= 5 points on an arc of an ellipse.
+
+    Returns
+    -------
+    Ellipse
+
+    Raises
+    ------
+    FitError
+        Fewer than 5 points, or no ellipse fits them.
+
+    References
+    ----------
+    Halir & Flusser, Numerically stable direct least squares fitting of ellipses, WSCG (1998).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> psi = np.linspace(-1.5, 1.5, 9)
+    >>> e = fit_ellipse(np.c_[3 + 2.5 * np.cos(psi), 1 + np.sin(psi)])
+    >>> np.round(e.center, 9).tolist(), round(max(e.a, e.b), 9), round(min(e.a, e.b), 9)
+    ([3.0, 1.0], 2.5, 1.0)
+    """
+    p = np.asarray(points, dtype=np.float64)
+    coef, origin, scale = _fit_conic(p)
+    dist = _conic_distance(coef, origin, scale, p)
+    return _ellipse_of(coef, origin, scale, float(np.sqrt(np.mean(dist**2))))
+
+
+@dataclass(frozen=True, slots=True)
+class Edge:
+    """A leading or trailing edge found round a nose of a closed section.
+
+    Attributes
+    ----------
+    start, stop : int
+        The edge runs over the ordered points ``start, start + 1, ..., stop`` (indices modulo m;
+        ``start`` may be negative): the points that lie on one conic within tolerance, the tip
+        among them. ``start`` and ``stop`` are the joins with the sides.
+    tip : int
+        The nose point the run was grown from (an end of the section's diameter).
+    sampled : bool
+        False when a gap of a defective section touches the run: the edge's shape is then not
+        determined and its circle is not reported.
+    """
+
+    start: int
+    stop: int
+    tip: int
+    sampled: bool
+
+    def indices(self, m: int) -> np.ndarray:
+        """(n,) the run's point indices, modulo m."""
+        return np.arange(self.start, self.stop + 1) % m
+
+
+def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLERANCE,
+             allowed=None) -> Edge:
+    """The edge round ``tip``: the longest run of points about it that lie on one conic.
+
+    Parameters
+    ----------
+    ordered_points : (m, 2) float
+        The section's points in order round it.
+    tip : int
+        Index of a point at the nose (an end of the section's diameter).
+    gaps : iterable of (i, i + 1)
+        Gaps of a defective section (``find_gaps``): the run does not grow across them.
+    tolerance : float
+        Floor of the distance (mm) from the conic below which a point joins the edge; see
+        ``EDGE_TOLERANCE``.
+    allowed : (m,) bool, optional
+        Points that may belong to the edge (``fit_section`` allows those within 20 % of the
+        camber length of the nose): on a section whose sides continue the edge's conic smoothly
+        (an egg, an ellipse) the run would otherwise run on round the section.
+
+    Returns
+    -------
+    Edge
+
+    Notes
+    -----
+    The run starts as the tip and two points either side (an edge carries at least 5 points; the
+    paper's and the synthetic CMM's plans put 7-9) and grows one point at a time at either end
+    while the new point lies within ``max(tolerance, EDGE_NOISE_FACTOR * rms)`` of the ellipse
+    fitted to the run (a circle is an ellipse: the same rule serves circular and elliptical
+    edges). A circle tangent to straight-ish sides is found exactly between its tangent points,
+    which CMM plans sample; an elliptical edge likewise. With fewer than 5 points in the run the
+    circle through 3 points is used.
+    """
+    p = _as_points2(ordered_points, "ordered_points")
+    m = len(p)
+    gap_starts = {int(i) % m for i, _ in gaps}
+    limit = max(3, int(_EDGE_MAX_FRACTION * m))
+
+    may = np.ones(m, bool) if allowed is None else np.asarray(allowed, bool)
+
+    def blocked(i: int) -> bool:  # the step (i, i + 1) is a gap, or leads out of the allowed points
+        return (i % m) in gap_starts or not (may[i % m] and may[(i + 1) % m])
+
+    lo, hi = tip, tip
+    for _ in range(2):  # the seed: tip +- 2 unless a gap is in the way
+        if hi - lo + 1 < limit and not blocked(hi):
+            hi += 1
+        if hi - lo + 1 < limit and not blocked(lo - 1):
+            lo -= 1
+
+    def misfit(run_lo: int, run_hi: int, good: float = 0.0) -> tuple[float, float]:
+        """(largest residual, rms) of the best of a circle and an ellipse through the run (the
+        ellipse is not tried when the circle's largest residual is below ``good``)."""
+        run = p[np.arange(run_lo, run_hi + 1) % m]
+        best = (np.inf, np.inf)
+        try:  # the algebraic circle: its bias (~ noise^2 / r) is far below the tolerance
+            origin, centre, radius = _kasa(run)
+            res = np.abs(np.linalg.norm(run - origin - centre, axis=1) - radius)
+            best = (float(res.max()), float(np.sqrt(np.mean(res**2))))
+        except FitError:
+            pass
+        if best[0] <= good:
+            return best
+        if len(run) >= 6:  # five points always lie on a conic: no test
+            try:
+                coef, origin, scale = _fit_conic(run)
+                dist = _conic_distance(coef, origin, scale, run)
+                if dist.max() < best[0]:
+                    best = (float(dist.max()), float(np.sqrt(np.mean(dist**2))))
+            except FitError:
+                pass
+        return best
+
+    # Grow: a stretch of points joins the run when the circle or ellipse fitted through the run
+    # and the stretch leaves no residual above the threshold. Refitting (rather than extrapolating
+    # the run's conic) keeps the test at the noise level. Each end gallops: the stretch doubles
+    # while it fits and halves when it does not, so a long edge costs O(log n) fits.
+    rms = misfit(lo, hi)[1] if hi - lo + 1 >= 6 else 0.0
+    step = {-1: 1, 1: 1}
+    done = {-1: False, 1: False}
+    while not (done[-1] and done[1]):
+        for side in (-1, 1):
+            if done[side]:
+                continue
+            room = min(limit, m - 1) - (hi - lo + 1)
+            free = 0  # points this end may take before a gap
+            while free < room and not blocked(lo - 1 - free if side < 0 else hi + free):
+                free += 1
+            k = min(step[side], free)
+            if k == 0:
+                done[side] = True
+                continue
+            threshold = max(tolerance, EDGE_NOISE_FACTOR * (rms if np.isfinite(rms) else 0.0))
+            trial = misfit(lo - k, hi, threshold) if side < 0 else misfit(lo, hi + k, threshold)
+            if trial[0] <= threshold:
+                lo, hi = (lo - k, hi) if side < 0 else (lo, hi + k)
+                rms = trial[1]
+                step[side] = 2 * k
+            elif k > 1:
+                step[side] = k // 2
+            else:
+                done[side] = True
+    touching = any((i % m) in gap_starts for i in range(lo - 1, hi + 1))
+    return Edge(start=lo, stop=hi, tip=tip, sampled=not touching and hi - lo + 1 >= 3)
+
+
+def edge_shape(points) -> Circle | Ellipse:
+    """The edge's circle, or its ellipse when a circle does not fit the edge points.
+
+    A circle is kept when its residual rms is within 3 times the ellipse's plus 0.1 µm: for points
+    on a circle both fits reach the noise (the circle's 2 fewer parameters raise its rms by ~20 %
+    for 9 points), while an ellipse of aspect 1.6 leaves a circle residuals of tens of µm.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    circle = fit_circle(p)
+    if len(p) < 6:
+        return circle
+    try:
+        ellipse = fit_ellipse(p)
+    except FitError:
+        return circle
+    if circle.rms <= 3.0 * ellipse.rms + 1e-4:
+        return circle
+    return ellipse
+
+
+# --- the section ---------------------------------------------------------------------------------
+
+
+def _rotation_check(rotation) -> np.ndarray:
+    r = np.asarray(rotation, dtype=np.float64)
+    if r.shape != (2, 2) or not np.all(np.isfinite(r)):
+        raise InputError(f"rotation must be a finite (2, 2) matrix, got shape {r.shape}")
+    if not np.allclose(r @ r.T, np.eye(2), atol=1e-9) or np.linalg.det(r) < 0:
+        raise InputError("rotation must be a proper rotation (orthonormal, determinant +1); a "
+                         "reflection would turn the section clockwise")
+    return r
+
+
+def _frozen_curve(curve: BSpline) -> BSpline:
+    """A copy of a periodic 2D spline with read-only knots and coefficients."""
+    t = np.array(curve.t, dtype=np.float64)
+    c = np.array(curve.c, dtype=np.float64)
+    t.flags.writeable = False
+    c.flags.writeable = False
+    return BSpline.construct_fast(t, c, curve.k, extrapolate=curve.extrapolate)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Section:
+    """A closed blade section in four parts: one periodic quintic and four joins.
+
+    Build it with :func:`fit_section`. All methods are vectorised over parameters; u wraps
+    modulo 1.
+
+    Attributes
+    ----------
+    curve : scipy.interpolate.BSpline
+        Closed (periodic, C4) quintic in the section plane, counter-clockwise (positive area),
+        u in [0, 1), u = 0 at the leading edge's nose point. Read-only arrays.
+    joins : (4,) float
+        u of the joins LE -> side a, side a -> TE, TE -> side b, side b -> LE, increasing in (0, 1).
+        Each is a data parameter, hence a knot of ``curve``.
+    part_names : tuple of 4 str
+        Names of the parts [joins[3], joins[0] + 1], [joins[0], joins[1]], [joins[1], joins[2]],
+        [joins[2], joins[3]]: ``("leading_edge", side a, "trailing_edge", side b)`` with the sides
+        ``"suction"`` and ``"pressure"`` in the order the geometry puts them.
+    height : float
+        Position of the section plane along the frame axis (mm).
+    points : (n, 2) float
+        The points the curve was fitted through (for a deformed curve: the points it was deformed
+        to), in order along the curve.
+    u : (n,) float
+        Their parameters on ``curve``.
+    join_index : (4,) int
+        Index into ``points`` of each join, or -1 when ``points`` are not the fitted data.
+
+    Notes
+    -----
+    The parts are not stored: ``part(name)`` builds the paper's open quintic of a part from the
+    closed curve (its values at the knots inside the part, first and second derivatives at the
+    joins). In the spline space of the part (knots at those parameters, 6-fold ends) that
+    interpolant is unique, and the closed curve's piece satisfies the same conditions, so the two
+    are the same curve and the parts meet with C4 (a fortiori G2) continuity.
+    """
+
+    curve: BSpline
+    joins: np.ndarray
+    part_names: tuple[str, str, str, str]
+    height: float
+    points: np.ndarray
+    u: np.ndarray
+    join_index: np.ndarray
+    _parts: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.curve, BSpline) or self.curve.extrapolate != "periodic":
+            raise InputError("Section.curve must be a periodic scipy BSpline")
+        if self.curve.c.ndim != 2 or self.curve.c.shape[1] != 2:
+            raise InputError(f"Section.curve must be 2D, got coefficients {self.curve.c.shape}")
+        joins = np.array(self.joins, dtype=np.float64)
+        if joins.shape != (4,) or not (0 <= joins[0] < joins[1] < joins[2] < joins[3] < 1):
+            raise InputError(f"Section.joins must be 4 increasing parameters in [0, 1), got {joins}")
+        names = tuple(self.part_names)
+        if (len(names) != 4 or names[0] != LEADING_EDGE or names[2] != TRAILING_EDGE
+                or {names[1], names[3]} != {SUCTION, PRESSURE}):
+            raise InputError(f"Section.part_names must be (leading_edge, side, trailing_edge, "
+                             f"side), got {names}")
+        object.__setattr__(self, "curve", _frozen_curve(self.curve))
+        object.__setattr__(self, "joins", _frozen(joins))
+        object.__setattr__(self, "part_names", names)
+        object.__setattr__(self, "height", float(self.height))
+        object.__setattr__(self, "points", _frozen(_as_points2(self.points, "Section.points").copy()))
+        object.__setattr__(self, "u", _frozen(np.array(self.u, dtype=np.float64)))
+        object.__setattr__(self, "join_index", _frozen(np.array(self.join_index, dtype=np.int64)))
+
+    # --- evaluation ----------------------------------------------------------------------------
+
+    def evaluate(self, u, nu: int = 0) -> np.ndarray:
+        """(N, 2) points (nu = 0) or nu-th derivatives with respect to u."""
+        return self.curve(np.mod(np.atleast_1d(np.asarray(u, dtype=np.float64)), 1.0), nu)
+
+    def tangent(self, u) -> np.ndarray:
+        """(N, 2) unit tangents, counter-clockwise."""
+        d = self.evaluate(u, 1)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def normal(self, u) -> np.ndarray:
+        """(N, 2) outward unit normals: the tangent turned by -90 degrees, (t_y, -t_x)."""
+        t = self.tangent(u)
+        return np.column_stack([t[:, 1], -t[:, 0]])
+
+    def curvature(self, u) -> np.ndarray:
+        """(N,) signed curvature (1/mm), > 0 where the section is convex."""
+        d1, d2 = self.evaluate(u, 1), self.evaluate(u, 2)
+        return (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3
+
+    @property
+    def length(self) -> float:
+        """Arc length of the closed section (mm)."""
+        return arc_length(self.curve)
+
+    def sample(self, n: int) -> np.ndarray:
+        """(n, 2) points at equal arc-length spacing round the section, the first at u = 0."""
+        return self.sample_parameters(n)[1]
+
+    def sample_parameters(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(u (n,), points (n, 2))`` at equal arc-length spacing, the first at u = 0."""
+        if int(n) != n or n < 2:
+            raise InputError(f"number of samples must be an integer >= 2, got {n!r}")
+        return sample_arc_length(self.curve, int(n))
+
+    def project(self, points, *, part: str | None = None) -> Projection:
+        """Closest points on the section (or on one part) of points in its plane.
+
+        Parameters
+        ----------
+        points : (N, 2) float
+        part : str, optional
+            Restrict the feet to this part (the paper's "only the corresponding curve is
+            involved").
+
+        Returns
+        -------
+        bspline.Projection
+            ``u`` in [0, 1), ``foot``, unsigned ``distance``.
+        """
+        q = _as_points2(points, "points")
+        window = None if part is None else self.part_range(part)
+        return project_points(self.curve, q, window=window)
+
+    # --- parts ---------------------------------------------------------------------------------
+
+    def _part_number(self, name: str) -> int:
+        try:
+            return self.part_names.index(name)
+        except ValueError:
+            raise InputError(f"part must be one of {', '.join(self.part_names)}, got {name!r}") from None
+
+    def part_range(self, name: str) -> tuple[float, float]:
+        """(u0, u1), u0 < u1, of a part; the leading edge's runs over u = 1: (joins[3], joins[0] + 1)."""
+        i = self._part_number(name)
+        j = self.joins
+        lo, hi = ((j[3], j[0] + 1.0), (j[0], j[1]), (j[1], j[2]), (j[2], j[3]))[i]
+        return float(lo), float(hi)
+
+    def part_length(self, name: str) -> float:
+        """Arc length of one part (mm)."""
+        return arc_length(self.curve, *self.part_range(name))
+
+    def part_knots(self, name: str) -> np.ndarray:
+        """The distinct knots of ``curve`` in a part's range (its data parameters), joins included."""
+        lo, hi = self.part_range(name)
+        k = self.curve.k
+        base = np.unique(self.curve.t[k:-k])
+        base = base[base < 1.0]
+        every = np.concatenate([base, base + 1.0])
+        eps = 1e-12
+        return every[(every >= lo - eps) & (every <= hi + eps)]
+
+    def part(self, name: str) -> BSpline:
+        """The paper's open quintic of one part (section 3, Eqs. 1-6).
+
+        It interpolates the closed curve at the part's knots, with the closed curve's first and
+        second derivatives at both joins (``bspline.interpolate`` with start/end conditions), so it
+        is the closed curve's piece on ``part_range(name)``: the parts join with C4 continuity.
+
+        Returns
+        -------
+        BSpline
+            Open quintic on ``part_range(name)``; ``m + 4`` control points for the part's m points.
+        """
+        cached = self._parts.get(name)
+        if cached is not None:
+            return cached
+        lo, hi = self.part_range(name)
+        sites = self.part_knots(name)
+        sites[0], sites[-1] = lo, hi
+        values = self.evaluate(sites)
+        ends = self.evaluate(np.array([lo, hi]), 1), self.evaluate(np.array([lo, hi]), 2)
+        spline = interpolate(values, sites, start=(ends[0][0], ends[1][0]),
+                             end=(ends[0][1], ends[1][1]))
+        spline = BSpline.construct_fast(_frozen(np.array(spline.t)), _frozen(np.array(spline.c)),
+                                        spline.k, extrapolate=False)
+        self._parts[name] = spline
+        return spline
+
+    def part_indices(self, name: str) -> np.ndarray:
+        """Indices into ``points`` of the points on a part (both joins included), in order."""
+        lo, hi = self.part_range(name)
+        u = self.u
+        eps = 1e-12
+        if name == LEADING_EDGE:
+            return np.concatenate([np.flatnonzero(u >= lo - eps), np.flatnonzero(u <= hi - 1 + eps)])
+        return np.flatnonzero((u >= lo - eps) & (u <= hi + eps))
+
+    # --- new sections --------------------------------------------------------------------------
+
+    def transformed(self, rotation, translation) -> Section:
+        """The section moved by ``x -> R x + T`` (control points and points; exact by the affine
+        invariance of B-splines, paper Eq. 9). R must be a proper rotation."""
+        r = _rotation_check(rotation)
+        t = np.asarray(translation, dtype=np.float64).reshape(-1)
+        if t.shape != (2,) or not np.all(np.isfinite(t)):
+            raise InputError(f"translation must be 2 finite numbers, got {t.tolist()}")
+        c = np.asarray(self.curve.c) @ r.T + t  # the padded periodic copies move alike
+        curve = BSpline.construct_fast(self.curve.t, c, self.curve.k, extrapolate="periodic")
+        return Section(curve, self.joins, self.part_names, self.height, self.points @ r.T + t,
+                       self.u, self.join_index)
+
+    def with_curve(self, curve: BSpline, *, points=None) -> Section:
+        """The same section (joins, parts, knots) with a new closed curve, e.g. after deformation.
+
+        Parameters
+        ----------
+        curve : BSpline
+            Periodic 2D quintic with this section's knots (``bspline.with_control_points``).
+        points : (n, 2) float, optional
+            The measured points the new curve was fitted or deformed to; their parameters become
+            ``u`` (closest points). Default: the new curve's points at this section's ``u``.
+        """
+        if (not isinstance(curve, BSpline) or curve.k != self.curve.k
+                or curve.extrapolate != "periodic" or len(curve.t) != len(self.curve.t)
+                or not np.allclose(curve.t, self.curve.t, rtol=0, atol=1e-12)):
+            raise InputError("with_curve needs a periodic spline with the section's degree and knots")
+        if points is None:
+            return Section(curve, self.joins, self.part_names, self.height,
+                           curve(np.mod(self.u, 1.0)), self.u, self.join_index)
+        q = _as_points2(points, "points")
+        u = project_points(curve, q).u
+        order = np.argsort(u, kind="stable")
+        return Section(curve, self.joins, self.part_names, self.height, q[order], u[order],
+                       np.full(4, -1))
+
+
+def _side_names(curve: BSpline, joins: np.ndarray) -> tuple[str, str]:
+    """(side a, side b) names: the suction side is the one the camber bows towards.
+
+    With LE -> TE the line from the leading-edge join midpoint to the trailing-edge one, the mean
+    signed offset of the two sides ((offset_a + offset_b) / 2, arc-length weighted) is the camber's
+    bow. Going counter-clockwise from the leading edge, side a runs on the right of LE -> TE, so a
+    bow to the right makes side a the suction side. An uncambered section (bow below 1e-9 of the
+    chord) is named side a = suction, arbitrarily.
+    """
+    lo_te, hi_te = joins[1], joins[2]
+    le_mid = curve(np.array([np.mod(joins[3] + ((joins[0] + 1 - joins[3]) / 2), 1.0)]))[0]
+    te_mid = curve(np.array([(lo_te + hi_te) / 2]))[0]
+    axis = te_mid - le_mid
+    chord = float(np.linalg.norm(axis))
+    axis /= chord
+    offsets = []
+    for lo, hi in ((joins[0], joins[1]), (joins[2], joins[3])):
+        u = np.linspace(lo, hi, 201)
+        pts, speed = curve(u), np.linalg.norm(curve(u, 1), axis=1)
+        rel = pts - le_mid
+        off = axis[0] * rel[:, 1] - axis[1] * rel[:, 0]  # left of LE -> TE > 0
+        offsets.append(float(np.trapezoid(off * speed, u) / np.trapezoid(speed, u)))
+    bow = (offsets[0] + offsets[1]) / 2
+    return (SUCTION, PRESSURE) if bow <= 1e-9 * chord else (PRESSURE, SUCTION)
+
+
+def fit_section(points2, *, height: float = 0.0, exponent: float = 0.5,
+                tol: Tolerances = DEFAULT_TOLERANCES, leading_edge_near=None) -> Section:
+    """The closed four-part section through the points of one intact section (paper section 3).
+
+    Parameters
+    ----------
+    points2 : (m, 2) float
+        The measured points in the section plane, in any order, m >= 10.
+    height : float
+        Position of the section plane along the frame axis (mm).
+    exponent : float
+        Parameterisation: 0.5 centripetal (default), 1 chord length. Centripetal is measured to
+        be the better on sections with dense edges and sparse sides (see the module notes and
+        ``tests/test_section.py``).
+    tol : Tolerances
+        ``tol.duplicate`` rejects coincident points.
+    leading_edge_near : (2,) float, optional
+        A point near the leading edge (e.g. a neighbouring section's O1): the nearer edge is then
+        the leading edge. Without it the leading edge is the blunter edge (larger radius); when the
+        two radii are within 10 %, the edge nearer the section's area centroid (airfoils are
+        thickest in their front half).
+
+    Returns
+    -------
+    Section
+
+    Raises
+    ------
+    InputError
+        Too few, non-finite, duplicate or collinear points.
+    FitError
+        The points cannot be ordered, or an edge cannot be separated from the sides.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> phi = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    >>> pts = np.c_[20 * np.cos(phi), 2 * np.sin(phi) * (1.2 - 0.5 * np.cos(phi))]
+    >>> s = fit_section(pts[::-1])
+    >>> s.part_names[0], s.part_names[2], bool(s.evaluate(0.0)[0, 0] < -19.9)
+    ('leading_edge', 'trailing_edge', True)
+    """
+    p = _as_points2(points2, "points2")
+    m = len(p)
+    if m < MIN_SECTION_POINTS:
+        raise InputError(f"a section needs at least {MIN_SECTION_POINTS} points (3 on each edge), "
+                         f"got {m}")
+    pairs = cKDTree(p).query_pairs(tol.duplicate, output_type="ndarray")
+    if pairs.size:
+        i, j = pairs[0]
+        raise InputError(f"points {i} and {j} of the section coincide (closer than "
+                         f"{tol.duplicate:g} mm)")
+    index, _, t = _order(p)
+    section, _ = _split(p[index], t, height=height, exponent=exponent,
+                        leading_edge_near=leading_edge_near)
+    return section
+
+
+def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed) -> Edge:
+    """The longest edge run grown from the tip or one of its neighbours (a tip next to the end
+    of an arc would seed the conic with a side point)."""
+    m = len(ordered)
+    best = fit_edge(ordered, tip, gaps=gaps, allowed=allowed)
+    for seed in (tip - 1, tip + 1):
+        if best.stop - best.start >= 6:
+            break
+        e = fit_edge(ordered, seed % m, gaps=gaps, allowed=allowed)
+        if e.stop - e.start > best.stop - best.start:
+            best = e
+    if best.stop - best.start < 2:  # a gap on both sides of the tip: keep 3 points, unsampled
+        best = Edge(start=best.tip - 1, stop=best.tip + 1, tip=best.tip, sampled=False)
+    return best
+
+
+def _edge_radius(ordered: np.ndarray, edge: Edge) -> float | None:
+    if not edge.sampled:
+        return None
+    shape = edge_shape(ordered[edge.indices(len(ordered))])
+    return shape.radius if isinstance(shape, Circle) else _across(shape, ordered[edge.tip % len(ordered)])
+
+
+def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float,
+           leading_edge_near=None, gaps=()) -> tuple[Section, int]:
+    """The Section of ordered points (t: their coordinate along the rough camber line).
+
+    Returns the section and the shift: ``section.points[i] == ordered[(i + shift) % m]``.
+    """
+    m = len(ordered)
+    tips = (int(np.argmin(t)), int(np.argmax(t)))
+    depth = _EDGE_MAX_DEPTH * (t.max() - t.min())
+    allowed = (t <= t.min() + depth, t >= t.max() - depth)
+    edges = [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
+    radii = [_edge_radius(ordered, e) for e in edges]
+    if leading_edge_near is not None:
+        near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
+        le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - near) for e in edges]))
+    elif None not in radii and max(radii) > 1.1 * min(radii):
+        le = int(np.argmax(radii))
+    else:  # radii alike or unknown: airfoils are thickest, so heaviest, in their front half
+        centroid = _polygon_centroid(ordered)
+        le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - centroid) for e in edges]))
+    e_le, e_te = edges[le], edges[1 - le]
+    # u = 0 at the leading edge's tip, inside the leading-edge part
+    shift = e_le.tip if e_le.start < e_le.tip < e_le.stop else (e_le.start + e_le.stop) // 2
+    le_run = (e_le.start - shift, e_le.stop - shift)
+    te_start = (e_te.start - shift) % m
+    te_run = (te_start, te_start + (e_te.stop - e_te.start))
+    join_index = np.array([le_run[1], te_run[0], te_run[1], le_run[0] + m])
+    if not (0 < join_index[0] < join_index[1] < join_index[2] < join_index[3] < m):
+        raise FitError("the leading- and trailing-edge arcs overlap or leave a side without "
+                       "points between them: too few points on the sides")
+    ordered = np.roll(ordered, -shift, axis=0)
+    u = parameterize(ordered, closed=True, exponent=exponent)
+    curve = interpolate_closed(ordered, u)
+    joins = u[join_index]
+    side_a, side_b = _side_names(curve, joins)
+    section = Section(curve=curve, joins=joins,
+                      part_names=(LEADING_EDGE, side_a, TRAILING_EDGE, side_b),
+                      height=height, points=ordered, u=u, join_index=join_index)
+    return section, shift
+
+
+def _across(ellipse: Ellipse, tip: np.ndarray) -> float:
+    """The semi-axis of an edge ellipse across the edge: the one more nearly normal to the nose
+    direction (centre -> tip)."""
+    nose = tip - ellipse.center
+    along_a = abs(float(ellipse.axis @ nose)) / max(float(np.linalg.norm(nose)), 1e-300)
+    return ellipse.b if along_a >= np.sqrt(0.5) else ellipse.a
+
+
+def _polygon_centroid(p: np.ndarray) -> np.ndarray:
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area = cross.sum() / 2
+    return np.array([np.sum((p[:, 0] + q[:, 0]) * cross), np.sum((p[:, 1] + q[:, 1]) * cross)]) / (6 * area)
