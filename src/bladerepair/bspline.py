@@ -17,6 +17,7 @@ curve's *control points* are the ``n_c`` independent ones; :func:`control_points
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -306,6 +307,36 @@ def _dense_parameters(spline: BSpline, per_span: int, window=None) -> np.ndarray
     return np.append(dense, knots[-1])
 
 
+# Per-curve caches of what projection rebuilds otherwise on every call (derivative splines, dense
+# seeds, KD-trees): registration and deformation project onto the same curve many times. Curves
+# are treated as immutable throughout the package, so a cache entry lives as long as its curve.
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _cached(spline: BSpline) -> dict:
+    try:
+        return _CACHE.setdefault(spline, {})
+    except TypeError:  # not weak-referenceable: no cache
+        return {}
+
+
+def _derivatives(spline: BSpline) -> tuple[BSpline, BSpline]:
+    entry = _cached(spline)
+    if "d" not in entry:
+        entry["d"] = (spline.derivative(1), spline.derivative(2))
+    return entry["d"]
+
+
+def _seeds(spline: BSpline, per_span: int, window):
+    entry = _cached(spline)
+    key = ("seeds", per_span, None if window is None else (float(window[0]), float(window[1])))
+    if key not in entry:
+        dense = _dense_parameters(spline, per_span, window)
+        samples = spline(dense)
+        entry[key] = (dense, samples, cKDTree(samples))
+    return entry[key]
+
+
 def project_points(
     spline: BSpline, points, *, window=None, per_span: int = 16, iterations: int = 12
 ) -> Projection:
@@ -335,13 +366,11 @@ def project_points(
         raise ValueError(f"points must have shape (N, {spline.c.shape[1]}), got {q.shape}")
     closed = is_closed(spline)
     lo, hi = (window if window is not None else domain(spline))
-    dense = _dense_parameters(spline, per_span, None if window is None else (lo, hi))
-    samples = spline(dense)
-    _, nearest = cKDTree(samples).query(q)
+    dense, samples, tree = _seeds(spline, per_span, None if window is None else (lo, hi))
+    _, nearest = tree.query(q)
     u = dense[nearest]
     step_cap = np.max(np.diff(dense))
-    d1 = spline.derivative(1)
-    d2 = spline.derivative(2)
+    d1, d2 = _derivatives(spline)
     for _ in range(iterations):
         r = spline(u) - q
         p1 = d1(u)
