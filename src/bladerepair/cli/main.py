@@ -6,13 +6,19 @@ Exceptions become exit codes here and only here: bad input 2, internal error 1.
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import os
-import sys
 
-from bladerepair import __version__
-from bladerepair.errors import BladeRepairError, InputError
+# One BLAS thread: the solves are small (a few hundred unknowns), where OpenBLAS threads cost more
+# than they give (measured 10-15 ms against ~1 ms per periodic interpolation on a loaded machine).
+# Set before NumPy is imported; a user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import sys  # noqa: E402
+
+from bladerepair import __version__  # noqa: E402
+from bladerepair.errors import BladeRepairError, InputError  # noqa: E402
 
 #: subcommand name -> module under bladerepair.cli
 COMMANDS = ("simulate", "plan", "repair", "compare", "demo", "batch")

@@ -1,0 +1,379 @@
+"""The section-by-section repair driver (Lyu et al. 2017, sections 5-7).
+
+Data flow, one way::
+
+    Measurement -> ordered 2D points per section -> status (given or detected)
+      -> intact sections fitted (closed four-part quintics)
+      -> each defective band repaired from the intact section below it upwards and from the one above
+         it downwards, each repaired section the reference for the next (register, then deform)
+      -> the two chains blended by height; their disagreement is the band's uncertainty
+      -> RepairResult (final Section per input section, numbers for the summary)
+
+Where only one intact neighbour exists (a band reaching the tip or the root) the band is repaired from
+that side alone and has no uncertainty estimate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bladerepair import bspline
+from bladerepair.deformation import DEFAULT_MODE, DeformMode, deform
+from bladerepair.density import DensityBounds, point_bounds
+from bladerepair.errors import InputError, RegistrationError
+from bladerepair.features import point_features, section_features
+from bladerepair.io.measurement import Measurement
+from bladerepair.registration import register
+from bladerepair.section import Frame, Section, find_gaps, fit_section, order_points
+from bladerepair.tolerances import Tolerances
+
+__all__ = ["RepairResult", "SectionRepair", "detect_defective", "repair_blade"]
+
+INTACT, DEFECTIVE, REPAIRED = "intact", "defective", "repaired"
+
+
+@dataclass(frozen=True, slots=True)
+class SectionRepair:
+    """The outcome for one input section.
+
+    Attributes
+    ----------
+    section_id : int
+        Id from the measurement file.
+    status : str
+        ``"intact"`` (interpolated from its own points) or ``"repaired"``.
+    height : float
+        Position along the stacking axis (mm).
+    section : Section
+        The final closed section curve.
+    measured : (m, 2) float
+        The measured points, ordered along the section, in the blade frame's plane coordinates.
+    reference_id : int or None
+        The section this one was deformed from (the lower one for a two-way repair).
+    registration_rms : float or None
+        RMS distance of the measured points from the registered reference (mm).
+    max_residual : float
+        Largest distance of the final curve from the measured points (mm).
+    iterations : int or None
+        Deformation iterations.
+    uncertainty : float or None
+        Largest distance between the upward and downward repairs (mm), where both exist.
+    density : DensityBounds or None
+        The point-density window of the part carrying the defect.
+    density_points : int or None
+        Measured points on that part.
+    defect_part : str or None
+        Name of the part carrying the defect (or the nearest one for an intact section).
+    gaps : tuple of (float, float)
+        Parameter intervals of the final curve that carry no measured point (the repaired stretch).
+    """
+
+    section_id: int
+    status: str
+    height: float
+    section: Section
+    measured: np.ndarray
+    reference_id: int | None = None
+    registration_rms: float | None = None
+    max_residual: float = 0.0
+    iterations: int | None = None
+    uncertainty: float | None = None
+    density: DensityBounds | None = None
+    density_points: int | None = None
+    defect_part: str | None = None
+    gaps: tuple = ()
+
+
+@dataclass(frozen=True, slots=True)
+class RepairResult:
+    """All sections of a repaired blade, in ascending section id.
+
+    Attributes
+    ----------
+    frame : Frame
+        The blade frame (stacking axis and in-plane axes).
+    sections : tuple of SectionRepair
+    mode : DeformMode
+    status_detected : bool
+        True when the file had no ``status`` column and the defective sections were detected.
+    timings : dict
+        Wall time per stage (s).
+    messages : tuple of str
+        What the user should know (detected defects, density warnings).
+    """
+
+    frame: Frame
+    sections: tuple
+    mode: DeformMode
+    status_detected: bool
+    timings: dict = field(default_factory=dict)
+    messages: tuple = ()
+
+    @property
+    def repaired(self) -> tuple:
+        """The repaired sections."""
+        return tuple(s for s in self.sections if s.status == REPAIRED)
+
+
+def detect_defective(ordered: list[np.ndarray], *, ratio: float = 3.0) -> np.ndarray:
+    """Which sections have a gap that their neighbours do not have.
+
+    A section's gap score is its largest spacing between consecutive ordered points divided by its
+    median spacing. A CMM program probes every section alike, so an intact section's score is that of
+    its neighbours; a defective one leaves out a stretch, so its score jumps. A section is called
+    defective when its score exceeds ``ratio`` and twice the median score of the blade.
+
+    Parameters
+    ----------
+    ordered : list of (m_i, 2) float
+        Each section's points in order round the section.
+
+    Returns
+    -------
+    (S,) bool
+    """
+    scores = np.empty(len(ordered))
+    for i, pts in enumerate(ordered):
+        step = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
+        scores[i] = step.max() / np.median(step)
+    return (scores > ratio) & (scores > 2.0 * np.median(scores))
+
+
+def _gap_intervals(curve, points: np.ndarray, gaps) -> tuple:
+    """Parameter intervals on ``curve`` between the measured points that bound each gap."""
+    if not gaps:
+        return ()
+    u = bspline.project_points(curve, points).u
+    return tuple((float(u[i]), float(u[j])) for i, j in gaps)
+
+
+def _interval_midpoint(a: float, b: float) -> float:
+    return (a + ((b - a) % 1.0) / 2.0) % 1.0
+
+
+def _part_at(section: Section, u: float) -> str:
+    for name in section.part_names:
+        lo, hi = section.part_range(name)
+        if (u - lo) % 1.0 <= (hi - lo) % 1.0 or hi - lo >= 1.0:
+            return name
+    return section.part_names[0]
+
+
+def _count_on_part(section: Section, points: np.ndarray, name: str) -> int:
+    u = bspline.project_points(section.curve, points).u
+    lo, hi = section.part_range(name)
+    return int(np.count_nonzero((u - lo) % 1.0 <= (hi - lo) % 1.0 + 1e-12))
+
+
+def _refit_to_knots(target, curve_b) -> np.ndarray:
+    """Control points in ``target``'s knot space of the curve ``curve_b`` (least squares).
+
+    Dense samples of ``target`` are paired with their closest points on ``curve_b``; the fit is then
+    an ordinary least-squares solve in the basis of ``target``. It lets two chains with different
+    knots be blended control point by control point.
+    """
+    n_c = bspline.n_control_points(target)
+    u = np.linspace(0.0, 1.0, 8 * n_c, endpoint=False)
+    foot = bspline.project_points(curve_b, target(u)).foot
+    basis = bspline.basis_matrix(target, u)
+    return np.linalg.lstsq(basis, foot, rcond=None)[0]
+
+
+def _chain(references: Section, band_points, band_features, *, mode, tol):
+    """Repair a run of defective sections, each repaired one the reference for the next."""
+    out = []
+    ref = references
+    ref_feat = section_features(ref)
+    for pts, feat in zip(band_points, band_features, strict=True):
+        reg = register(ref.curve, ref_feat, pts, feat, tol=tol)
+        moved = reg.apply_curve(ref.curve)
+        result = deform(moved, pts, mode=mode, tol=tol)
+        ref = ref.with_curve(result.curve, points=pts)
+        ref_feat = section_features(ref)
+        out.append((ref, reg, result))
+    return out
+
+
+def repair_blade(
+    measurement: Measurement,
+    *,
+    mode: DeformMode | str = DEFAULT_MODE,
+    two_way: bool = True,
+    exponent: float = 0.5,
+    tol: Tolerances = Tolerances(),
+    progress=None,
+) -> RepairResult:
+    """Repair every defective section of a measured blade.
+
+    Parameters
+    ----------
+    measurement : Measurement
+        The parsed measurement file (probe radius already compensated).
+    mode : DeformMode or str
+        Deformation mode (``paper``, ``least-norm``, ``smooth``).
+    two_way : bool
+        Repair a band bounded by intact sections on both sides from both ends and blend by height.
+    exponent : float
+        Parameterisation exponent of the section interpolation (0.5 centripetal).
+    tol : Tolerances
+    progress : callable, optional
+        Called with the number of sections done after each section (for a progress bar).
+
+    Returns
+    -------
+    RepairResult
+
+    Raises
+    ------
+    InputError
+        Every section defective, or a defective section that cannot be registered.
+    """
+    mode = DeformMode(mode)
+    timings: dict[str, float] = {}
+    messages: list[str] = []
+    frame = measurement.frame
+    n = measurement.n_sections
+    ids = [int(i) for i in measurement.section_ids]
+    label = measurement.path or "measurement"
+
+    t0 = time.perf_counter()
+    planar = [frame.to_plane(p)[0] for p in measurement.points]
+    ordered, gaps = [], []
+    for sid, uv in zip(ids, planar, strict=True):
+        try:
+            order = order_points(uv)
+        except Exception as exc:  # ordering failures are the input's fault: name the section
+            raise InputError(f"{label}: section {sid}: cannot order its points round the "
+                             f"section ({exc})") from exc
+        pts = uv[order]
+        ordered.append(pts)
+        gaps.append(tuple(find_gaps(pts)))
+    timings["order"] = time.perf_counter() - t0
+
+    if measurement.has_status:
+        defective = np.array([s == DEFECTIVE for s in measurement.status])
+        detected = False
+    else:
+        defective = detect_defective(ordered)
+        detected = True
+        messages.append(
+            "no status column: detected defective sections "
+            + (", ".join(str(ids[i]) for i in np.flatnonzero(defective)) or "none")
+        )
+    if defective.all():
+        raise InputError(f"{label}: every section is defective; at least one intact section is "
+                         "needed as the reference of the repair")
+
+    t0 = time.perf_counter()
+    sections: list[Section | None] = [None] * n
+    for i in np.flatnonzero(~defective):
+        sections[i] = fit_section(ordered[i], height=float(measurement.heights[i]),
+                                  exponent=exponent, tol=tol)
+    timings["interpolate"] = time.perf_counter() - t0
+
+    features = [None if not defective[i] else point_features(ordered[i], gaps[i])
+                for i in range(n)]
+    results: dict[int, dict] = {}
+    t_reg = t_def = 0.0
+    done = 0
+    i = 0
+    while i < n:
+        if not defective[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and defective[j + 1]:
+            j += 1
+        band = list(range(i, j + 1))
+        below = i - 1 if i > 0 else None
+        above = j + 1 if j + 1 < n else None
+        chains = {}
+        t1 = time.perf_counter()
+        try:
+            if below is not None:
+                chains["up"] = _chain(sections[below], [ordered[b] for b in band],
+                                      [features[b] for b in band], mode=mode, tol=tol)
+            if above is not None and (two_way or below is None):
+                down = _chain(sections[above], [ordered[b] for b in band[::-1]],
+                              [features[b] for b in band[::-1]], mode=mode, tol=tol)
+                chains["down"] = down[::-1]
+        except RegistrationError as exc:
+            raise InputError(f"{label}: band of sections {ids[i]}-{ids[j]}: {exc}") from exc
+        t_reg += time.perf_counter() - t1
+        for k, b in enumerate(band):
+            up = chains.get("up", [None] * len(band))[k]
+            down = chains.get("down", [None] * len(band))[k]
+            first = up or down
+            uncertainty = None
+            section, reg, result = first
+            ref_id = ids[below] if up is not None else ids[above]
+            if up is not None and down is not None:
+                a, b_ = up[0].curve, down[0].curve
+                h, h_lo, h_hi = (measurement.heights[b], measurement.heights[below],
+                                 measurement.heights[above])
+                w = float((h - h_lo) / (h_hi - h_lo))
+                c_b = _refit_to_knots(a, b_)
+                uncertainty = float(bspline.project_points(
+                    b_, a(np.linspace(0, 1, 2000, endpoint=False))).distance.max())
+                blended = bspline.with_control_points(
+                    a, (1 - w) * bspline.control_points(a) + w * c_b)
+                t2 = time.perf_counter()
+                result = deform(blended, ordered[b], mode=mode, tol=tol)
+                t_def += time.perf_counter() - t2
+                section = up[0].with_curve(result.curve, points=ordered[b])
+            results[b] = dict(section=section, reg=reg, result=result, ref_id=ref_id,
+                              uncertainty=uncertainty)
+            done += 1
+            if progress is not None:
+                progress(done)
+        i = j + 1
+    timings["register+deform"] = t_reg + t_def
+
+    # Density check (paper section 4) against the widest gap of the blade's defect.
+    t0 = time.perf_counter()
+    out = []
+    band_l0 = []
+    for b, r in results.items():
+        sec = r["section"]
+        intervals = _gap_intervals(sec.curve, ordered[b], gaps[b])
+        for lo, hi in intervals:
+            band_l0.append((b, lo, hi, bspline.arc_length(sec.curve, lo, lo + (hi - lo) % 1.0)))
+    widest = max(band_l0, key=lambda x: x[3]) if band_l0 else None
+    for idx in range(n):
+        if idx in results:
+            r = results[idx]
+            sec = r["section"]
+            status = REPAIRED
+        else:
+            sec = sections[idx]
+            r = None
+            status = INTACT
+        density = part_name = m = None
+        if widest is not None:
+            b, lo, hi, l0 = widest
+            part_name = _part_at(results[b]["section"], _interval_midpoint(lo, hi))
+            density = point_bounds(sec.part_length(part_name), l0, degree=bspline.DEGREE)
+            m = _count_on_part(sec, ordered[idx], part_name)
+            if density.verdict(m) != "ok":
+                messages.append(
+                    f"section {ids[idx]}: {m} points on the {part_name} part, "
+                    f"{density.verdict(m)} for a {l0:.2f} mm defect (take "
+                    f"{density.m_min_int}-{density.m_max_int})")
+        residual = float(bspline.project_points(sec.curve, ordered[idx]).distance.max())
+        out.append(SectionRepair(
+            section_id=ids[idx], status=status, height=float(measurement.heights[idx]),
+            section=sec, measured=ordered[idx],
+            reference_id=None if r is None else r["ref_id"],
+            registration_rms=None if r is None else float(r["reg"].rms),
+            max_residual=residual,
+            iterations=None if r is None else int(r["result"].iterations),
+            uncertainty=None if r is None else r["uncertainty"],
+            density=density, density_points=m, defect_part=part_name,
+            gaps=_gap_intervals(sec.curve, ordered[idx], gaps[idx]) if status == REPAIRED else (),
+        ))
+    timings["density"] = time.perf_counter() - t0
+    return RepairResult(frame=frame, sections=tuple(out), mode=mode, status_detected=detected,
+                        timings=timings, messages=tuple(messages))
