@@ -1,0 +1,118 @@
+"""End-to-end tests of the repair driver and the ``repair`` command against the exact design."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from bladerepair.cli.main import main
+from bladerepair.io.measurement import read_measurements
+from bladerepair.repair import detect_defective, repair_blade
+from bladerepair.section import order_points
+from bladerepair.synth import Defect, preset, simulate_to_files
+
+# The paper reaches 0.025 mm in the repaired region; its own CMM accuracy is 0.001 mm.
+PAPER_LIMIT = 0.025
+
+
+@pytest.fixture(scope="module")
+def damaged(tmp_path_factory):
+    """A 7-section compressor blade with a pressure-side defect on sections 3-5 (l/l0 = 3.5)."""
+    folder = tmp_path_factory.mktemp("damaged")
+    blade = preset("compressor")
+    heights = blade.heights(7)
+    width = blade.section(float(heights[3])).part_length("pressure") / 3.5
+    defect = Defect("pressure", center=0.5, width=width, sections=(3, 5))
+    files = simulate_to_files(folder / "measured.csv", blade=blade, n_sections=7, defect=defect,
+                              points_per_part="density", seed=1)
+    return files, blade, defect
+
+
+@pytest.fixture(scope="module")
+def repaired(damaged):
+    files, _, _ = damaged
+    return repair_blade(read_measurements(files.measurement_path))
+
+
+def _deviation(blade, rep, n=2000):
+    """Signed distance of the final section curve from the exact design, at n samples."""
+    _, dist = blade.section(rep.height).project(rep.section.sample(n))
+    return dist
+
+
+def test_repaired_sections_match_the_design(damaged, repaired):
+    _, blade, _ = damaged
+    statuses = [rep.status for rep in repaired.sections]
+    assert statuses == ["intact", "intact", "repaired", "repaired", "repaired", "intact", "intact"]
+    for rep in repaired.repaired:
+        dev = np.abs(_deviation(blade, rep))
+        assert dev.max() < PAPER_LIMIT, f"section {rep.section_id}: {dev.max() * 1000:.1f} µm"
+
+
+def test_final_curves_pass_through_the_measured_points(repaired):
+    for rep in repaired.sections:
+        assert rep.max_residual < 1e-4  # 0.1 µm, a tenth of the probe noise
+
+
+def test_two_way_repair_reports_an_uncertainty(repaired):
+    for rep in repaired.repaired:
+        assert rep.uncertainty is not None and 0 <= rep.uncertainty < 0.1
+        assert rep.registration_rms is not None and rep.iterations is not None
+
+
+def test_defective_sections_are_detected_without_status(damaged):
+    files, _, _ = damaged
+    m = read_measurements(files.measurement_path)
+    ordered = [uv[order_points(uv)] for uv in (m.frame.to_plane(p)[0] for p in m.points)]
+    assert detect_defective(ordered).tolist() == [False, False, True, True, True, False, False]
+
+
+def test_repair_command_writes_the_contract_files(damaged, tmp_path):
+    files, _, _ = damaged
+    before = hashlib.sha256(files.measurement_path.read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    code = main(["repair", str(files.measurement_path), "--out", str(out), "--samples", "100",
+                 "--no-surface", "--quiet"])
+    assert code == 0
+    assert hashlib.sha256(files.measurement_path.read_bytes()).hexdigest() == before
+
+    lines = (out / "sections.csv").read_text().splitlines()
+    assert lines[0] == "section,status,x,y,z"
+    assert len(lines) == 1 + 7 * 100
+    assert {line.split(",")[1] for line in lines[1:]} == {"intact", "repaired"}
+
+    doc = json.loads((out / "sections.json").read_text())
+    assert doc["units"] == "mm" and len(doc["sections"]) == 7
+    sec = doc["sections"][2]
+    assert sec["status"] == "repaired"
+    assert [p["name"] for p in sec["parts"]] == ["leading_edge", "suction", "trailing_edge",
+                                                 "pressure"] or len(sec["parts"]) == 4
+    for part in sec["parts"]:
+        assert part["degree"] == 5 and len(part["control_points"][0]) == 3
+        assert len(part["knots"]) == len(part["control_points"]) + 6
+    for key in ("le_center", "le_radius", "te_center", "te_radius", "chord_length",
+                "chord_direction", "max_thickness", "max_thickness_center", "stagger_deg"):
+        assert key in sec["features"]
+
+    summary = json.loads((out / "summary.json").read_text())
+    row = summary["sections"][2]
+    for key in ("status", "n_points", "registration_rms", "max_residual",
+                "deformation_iterations", "density"):
+        assert key in row
+    assert set(row["density"]) >= {"l", "l0", "m", "m_min", "m_max", "verdict"}
+    assert "timings" in summary and summary["timings"]["read"] >= 0
+    assert not list(out.glob(".*.tmp"))  # nothing half-written left behind
+
+
+def test_every_section_defective_is_refused(tmp_path, capsys):
+    blade = preset("compressor")
+    defect = Defect("pressure", center=0.5, width=8.0, sections=(1, 4))
+    files = simulate_to_files(tmp_path / "all.csv", blade=blade, n_sections=4, defect=defect,
+                              points_per_part="density")
+    code = main(["repair", str(files.measurement_path), "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert "every section is defective" in err and len(err.splitlines()) == 1
