@@ -16,7 +16,7 @@ that side alone and has no uncertainty estimate.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -163,9 +163,19 @@ def _part_at(section: Section, u: float) -> str:
 
 
 def _count_on_part(section: Section, points: np.ndarray, name: str) -> int:
+    """The paper's m for a part: points it would hold at the measured spacing, gap included.
+
+    Section 4 of the paper counts m points "taken on curve l at equal intervals"; a defective
+    section lacks those in its gap, so m is the part length over the median spacing of the points
+    that do lie on it, plus one.
+    """
     u = bspline.project_points(section.curve, points).u
     lo, hi = section.part_range(name)
-    return int(np.count_nonzero((u - lo) % 1.0 <= (hi - lo) % 1.0 + 1e-12))
+    on = points[(u - lo) % 1.0 <= (hi - lo) % 1.0 + 1e-12]
+    if len(on) < 2:
+        return len(on)
+    spacing = float(np.median(np.linalg.norm(np.diff(on, axis=0), axis=1)))
+    return int(round(section.part_length(name) / spacing)) + 1
 
 
 def _refit_to_knots(target, curve_b) -> np.ndarray:
@@ -345,7 +355,8 @@ def repair_blade(
     for idx in range(n):
         if idx in results:
             r = results[idx]
-            sec = r["section"]
+            # the chain carries the reference's height along: give the section its own
+            sec = replace(r["section"], height=float(measurement.heights[idx]))
             status = REPAIRED
         else:
             sec = sections[idx]
