@@ -1,0 +1,1119 @@
+"""Lofting the final sections into one B-spline surface, and evaluating, sampling, projecting it.
+
+The blade surface is one tensor-product B-spline :class:`BladeSurface`: u runs round the section
+(periodic, degree 5, the sections' own degree), v along the span (clamped, degree 3 by default).
+
+Lofting (skinning, Piegl & Tiller, *The NURBS Book*, section 10.3) needs the sections on one
+knot vector in u. The sections come from different interpolations, so :func:`loft_sections`
+
+1. resamples every section at *corresponding* points (:func:`resample_sections`): the same number
+   of points in each of the four parts (leading edge, side a, trailing edge, side b), at the same
+   fractions of each part's arc length, so that the leading edge lines up with the leading edge all
+   up the span. The fractions are common to all sections and spaced evenly in a measure that is
+   half arc length, half turning: the edges get points as they bend;
+2. re-interpolates every section through its samples with one common parameter vector (the
+   average of the sections' chord-length parameters) as a periodic quintic: all sections then
+   have the same knots, and differ only in their control points;
+3. interpolates those control points span-wise through the section heights (not-a-knot cubic).
+
+The number of points n_u is chosen by measurement (:func:`loft_residuals`, the two-sided Hausdorff
+distance between each section curve and the surface at its height): 600-1600 for sections fitted to
+the CMM points of the synthetic blades, 4e-5 to 9e-5 mm off the sections (the goal is 1e-3 mm).
+
+The span-wise parameter is the height itself: ``v = axis . p``. The height coordinate of the
+control points is the height of their section, a linear function of v that the span-wise spline
+reproduces exactly, so **every iso-curve v = h is the plane section of the surface at height h**
+(to round-off): the surface at v = h_i is section i re-interpolated, and between sections it is
+compared with the design at the same height.
+
+Why cubic span-wise: the not-a-knot cubic through the sections reproduces cubic variation of the
+control points exactly, its error on a smooth design falls as the fourth power of the section
+spacing (tested), and it needs only 4 sections. Against the exact designs (``bench/bench_surface.py``)
+on 5 unevenly spaced sections over 60 mm the loft between the sections is as close to the design as
+the section curves themselves are (0.0123 mm against 0.0124 mm at the sections; linear: 0.051 mm);
+a quintic, which needs 6 sections, does no better on 9 (0.0123 mm) and on sparse, unevenly spaced or
+repaired (slightly uneven) sections it has the larger Lebesgue constant: more overshoot.
+
+Evaluation does not go through :class:`scipy.interpolate.NdBSpline`: it evaluates one derivative
+order a call (about 60 ms for 1e5 points), and Newton projection needs six (S, Su, Sv, Suu, Suv,
+Svv) a step. :meth:`BladeSurface.derivatives` computes the basis functions and their derivatives
+once a point (Piegl & Tiller, Algorithm A2.3, vectorised over points) and contracts them with the
+(k_u + 1) x (k_v + 1) control points that act there. NdBSpline is the independent check in tests.
+
+Periodic u is kept periodic (scipy's padded layout, the last k_u control-point rows repeating the
+first k_u, hidden from the caller) rather than clamped by knot insertion: the seam is then C4 like
+the rest of the section, there are no repeated knots to carry, and u is wrapped before evaluation.
+OpenCASCADE takes the periodic surface as it is (``io.cad``: its periodic poles are the same
+control points in the same order) and reads STEP and IGES files back periodic;
+:attr:`BladeSurface.closed_u` lets a surface that some other system made non-periodic still wrap u.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline, make_interp_spline
+from scipy.spatial import cKDTree
+
+from bladerepair.bspline import (
+    DEGREE,
+    is_closed,
+    parameterize,
+    project_points,
+)
+from bladerepair.errors import InputError
+from bladerepair.section import Frame
+
+__all__ = [
+    "BladeSurface",
+    "SurfaceProjection",
+    "loft",
+    "loft_residuals",
+    "loft_sections",
+    "resample_sections",
+]
+
+#: The goal of the loft: the surface passes through every section within this (mm). Automatic
+#: ``n_u`` refines until the measured deviation is below it; 1e-4 mm is a tenth of the 1 µm asked,
+#: room for the deviation between the sampled points where it is measured.
+LOFT_TOLERANCE = 1e-4
+
+#: Share of the turning in the resampling measure (see :func:`resample_sections`): half arc
+#: length, half turning. Measured on edge radii down to 0.12 mm (bench/bench_surface.py).
+TURNING_WEIGHT = 0.5
+
+# Nodes of the common table of the resampling measure against the arc-length fraction, per part.
+_PHI_TABLE = 4096
+
+# Gauss-Legendre rule for integrals along a curve (arc length, turning).
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+
+# Points evaluated at once in the local (gathering) evaluation: bounds the (N, 6, 4, 3) buffer.
+_CHUNK = 16384
+
+# A non-periodic surface is closed round u when its two u edges agree to this (relative to its
+# size): far above round-off, far below any gap a CAD system would leave open.
+_CLOSED_TOL = 1e-9
+
+# Projection seeds: the nearest _SEEDS_K grid points are looked at; one more than _FAR_SEEDS seed
+# spacings round the section from the nearest starts a second Newton (a thin edge's other side).
+_SEEDS_K = 8
+_FAR_SEEDS = 4
+
+
+# --- basis functions ----------------------------------------------------------------------------
+
+
+def _find_span(t: np.ndarray, k: int, n_basis: int, x: np.ndarray) -> np.ndarray:
+    """Index i with t[i] <= x < t[i+1], i in [k, n_basis - 1] (the last span closed on the right)."""
+    return np.clip(np.searchsorted(t, x, side="right") - 1, k, n_basis - 1)
+
+
+def _basis_derivatives(t: np.ndarray, k: int, span: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
+    """The k + 1 nonzero basis functions at each x and their derivatives up to order n.
+
+    Piegl & Tiller, The NURBS Book, Algorithm A2.3 (DersBasisFuns), vectorised over the points.
+
+    Returns
+    -------
+    (n + 1, k + 1, N) float
+        ``[d, r, i]`` is the d-th derivative of basis function ``span[i] - k + r`` at ``x[i]``.
+    """
+    n_pts = x.shape[0]
+    ndu = np.empty((k + 1, k + 1, n_pts))
+    ndu[0, 0] = 1.0
+    left = np.empty((k + 1, n_pts))
+    right = np.empty((k + 1, n_pts))
+    for j in range(1, k + 1):
+        left[j] = x - t[span + 1 - j]
+        right[j] = t[span + j] - x
+        saved = np.zeros(n_pts)
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]  # knot differences (lower triangle)
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp  # basis functions (upper triangle)
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    ders = np.zeros((n + 1, k + 1, n_pts))
+    ders[0] = ndu[:, k]
+    n = min(n, k)
+    a = np.empty((2, k + 1, n_pts))
+    for r in range(k + 1):
+        s1, s2 = 0, 1
+        a[0, 0] = 1.0
+        for kk in range(1, n + 1):
+            d = np.zeros(n_pts)
+            rk, pk = r - kk, k - kk
+            if r >= kk:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = kk - 1 if r - 1 <= pk else k - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d = d + a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, kk] = -a[s1, kk - 1] / ndu[pk + 1, r]
+                d = d + a[s2, kk] * ndu[r, pk]
+            ders[kk, r] = d
+            s1, s2 = s2, s1
+    factor = k
+    for kk in range(1, n + 1):
+        ders[kk] *= factor
+        factor *= k - kk
+    return ders
+
+
+def _design_matrix(t: np.ndarray, k: int, x: np.ndarray):
+    """Sparse (N, n_basis) values of all basis functions at x (in the domain; padded layout when
+    periodic), :meth:`scipy.interpolate.BSpline.design_matrix`."""
+    return BSpline.design_matrix(x, t, k)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=np.float64)  # a copy: the caller keeps theirs
+    a.flags.writeable = False
+    return a
+
+
+# --- the surface --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SurfaceProjection:
+    """Closest points of N query points on a surface.
+
+    Attributes
+    ----------
+    u, v : (N,) float
+        Foot parameters (u wrapped into the domain on a closed surface).
+    foot : (N, 3) float
+        Foot points S(u, v).
+    signed_distance : (N,) float
+        ``|q - foot|``, positive where q lies on the side of the outward normal (outside the
+        material), negative inside.
+
+    Unpacks as ``u, v, foot, signed_distance = surface.project(q)``.
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    foot: np.ndarray
+    signed_distance: np.ndarray
+
+    def __iter__(self):
+        return iter((self.u, self.v, self.foot, self.signed_distance))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BladeSurface:
+    """A tensor-product B-spline surface; u round the section, v along the span.
+
+    Attributes
+    ----------
+    knots_u : (n_u + 2 k_u + 1,) or (n_u + k_u + 1,) float
+        Knots in u: periodic ones in scipy's extended layout (domain ``[t[k], t[-k-1]]``), or a
+        clamped vector.
+    knots_v : (n_v + k_v + 1,) float
+        Clamped knots in v. For a loft, v is the height along the frame axis (mm).
+    degree_u, degree_v : int
+    control_points : (n_u, n_v, 3) float
+        The independent control points (a periodic surface's repeated rows not included).
+    periodic_u : bool
+        True: u is periodic (the surface closes smoothly round the section).
+    joins_u : (4,) float or None
+        For a loft of four-part sections: the u of the part boundaries (the same at every height),
+        in the order of ``Section.joins``. None otherwise.
+
+    The outward normal is ``Su x Sv / |Su x Sv|``: a loft runs u counter-clockwise about the axis
+    and v up it, so this points out of the material; surfaces read from files are reoriented
+    (``io.cad.read_surface``). Arrays are read-only copies; operations return new surfaces.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from bladerepair.bspline import interpolate_closed
+    >>> th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    >>> curves = [interpolate_closed(np.c_[2 * np.cos(th), np.sin(th)] * s) for s in (1, 1.2, 1.5)]
+    >>> surf = loft_sections(curves, [0.0, 10.0, 20.0], n_u=80)
+    >>> surf.evaluate([0.0], [10.0]).shape
+    (1, 3)
+    >>> float(np.abs(surf.evaluate(np.linspace(0, 1, 9), 7.5)[:, 2] - 7.5).max()) < 1e-12
+    True
+    """
+
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    degree_u: int
+    degree_v: int
+    control_points: np.ndarray
+    periodic_u: bool
+    joins_u: np.ndarray | None = None
+    _padded: np.ndarray = field(init=False, repr=False)
+    _seed_cache: dict = field(init=False, repr=False)
+    _closed_u: bool = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        ku, kv = int(self.degree_u), int(self.degree_v)
+        tu, tv = _readonly(self.knots_u), _readonly(self.knots_v)
+        cp = _readonly(self.control_points)
+        if ku < 1 or kv < 1:
+            raise ValueError(f"degrees must be at least 1, got ({ku}, {kv})")
+        if cp.ndim != 3 or cp.shape[2] != 3:
+            raise ValueError(f"control_points must have shape (n_u, n_v, 3), got {cp.shape}")
+        if not np.all(np.isfinite(cp)) or not (np.all(np.isfinite(tu)) and np.all(np.isfinite(tv))):
+            raise ValueError("knots and control points must be finite")
+        n_u, n_v = cp.shape[:2]
+        expected_u = n_u + 2 * ku + 1 if self.periodic_u else n_u + ku + 1
+        if tu.ndim != 1 or len(tu) != expected_u:
+            raise ValueError(
+                f"knots_u must have {expected_u} values for {n_u} control points of degree {ku}"
+                f"{' (periodic)' if self.periodic_u else ''}, got {tu.shape}"
+            )
+        if tv.ndim != 1 or len(tv) != n_v + kv + 1:
+            raise ValueError(
+                f"knots_v must have {n_v + kv + 1} values for {n_v} control points of degree {kv}, "
+                f"got {tv.shape}"
+            )
+        if np.any(np.diff(tu) < 0) or np.any(np.diff(tv) < 0):
+            raise ValueError("knots must be non-decreasing")
+        if self.periodic_u:
+            period = tu[n_u + ku] - tu[ku]
+            if not np.allclose(tu[n_u:] - tu[:-n_u], period, rtol=0, atol=1e-12 * max(1, period)):
+                raise ValueError("periodic knots_u must repeat with the period of the domain")
+            padded = np.concatenate([cp, cp[:ku]], axis=0)
+        else:
+            padded = cp
+        object.__setattr__(self, "degree_u", ku)
+        object.__setattr__(self, "degree_v", kv)
+        object.__setattr__(self, "knots_u", tu)
+        object.__setattr__(self, "knots_v", tv)
+        object.__setattr__(self, "control_points", cp)
+        object.__setattr__(self, "periodic_u", bool(self.periodic_u))
+        if self.joins_u is not None:
+            object.__setattr__(self, "joins_u", _readonly(self.joins_u))
+        padded = np.ascontiguousarray(padded)
+        padded.flags.writeable = False
+        object.__setattr__(self, "_padded", padded)
+        object.__setattr__(self, "_seed_cache", {})  # projection seeds, built on first use
+        object.__setattr__(self, "_closed_u", bool(self.periodic_u))
+        if not self.periodic_u:  # (u is clipped, not wrapped, while this is evaluated)
+            object.__setattr__(self, "_closed_u", self._edges_meet())
+
+    # -- basic properties
+
+    @property
+    def domain_u(self) -> tuple[float, float]:
+        k = self.degree_u
+        return float(self.knots_u[k]), float(self.knots_u[-k - 1])
+
+    @property
+    def domain_v(self) -> tuple[float, float]:
+        k = self.degree_v
+        return float(self.knots_v[k]), float(self.knots_v[-k - 1])
+
+    @property
+    def closed_u(self) -> bool:
+        """True if the surface closes round u: periodic, or its edges u = u0 and u = u1 coincide.
+
+        A periodic surface made non-periodic (by a CAD system, or OCC's ``SetUNotPeriodic``) keeps
+        its shape but not the flag; this lets it still wrap u.
+        """
+        return self._closed_u
+
+    def _edges_meet(self) -> bool:
+        (a, b), (c, d) = self.domain_u, self.domain_v
+        v = np.linspace(c, d, 9)
+        edges = self.derivatives(np.r_[np.full(9, a), np.full(9, b)], np.r_[v, v], 0)[0, 0]
+        scale = max(1.0, float(np.abs(self.control_points).max()))
+        return bool(np.abs(edges[:9] - edges[9:]).max() <= _CLOSED_TOL * scale)
+
+    def _wrap_u(self, u: np.ndarray) -> np.ndarray:
+        a, b = self.domain_u
+        if self.closed_u:
+            return a + np.mod(u - a, b - a)
+        return np.clip(u, a, b)
+
+    def _clip_v(self, v: np.ndarray) -> np.ndarray:
+        a, b = self.domain_v
+        return np.clip(v, a, b)
+
+    @staticmethod
+    def _parameters(u, v) -> tuple[np.ndarray, np.ndarray]:
+        u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+        v = np.atleast_1d(np.asarray(v, dtype=np.float64))
+        if u.ndim != 1 or v.ndim != 1:
+            raise ValueError(f"u and v must be scalars or 1-D arrays, got {u.shape} and {v.shape}")
+        u, v = np.broadcast_arrays(u, v)
+        return u, v
+
+    # -- evaluation
+
+    def derivatives(self, u, v, order: int = 1) -> np.ndarray:
+        """All partial derivatives up to ``order`` (in each direction) at the points (u, v).
+
+        Parameters
+        ----------
+        u, v : (N,) float or scalars
+            Parameters; u is wrapped on a closed surface, v clipped to the domain.
+        order : int
+            Highest derivative order in each direction, 0 to the degree.
+
+        Returns
+        -------
+        (order + 1, order + 1, N, 3) float
+            ``[a, b]`` is d^(a+b) S / du^a dv^b.
+        """
+        u, v = self._parameters(u, v)
+        ku, kv = self.degree_u, self.degree_v
+        tu, tv = self.knots_u, self.knots_v
+        nbu, nbv = self._padded.shape[:2]
+        u = self._wrap_u(u)
+        v = self._clip_v(v)
+        out = np.empty((order + 1, order + 1, len(u), 3))
+        ru, rv = np.arange(ku + 1), np.arange(kv + 1)
+        for lo in range(0, len(u), _CHUNK):
+            uu, vv = u[lo : lo + _CHUNK], v[lo : lo + _CHUNK]
+            su, sv = _find_span(tu, ku, nbu, uu), _find_span(tv, kv, nbv, vv)
+            bu = _basis_derivatives(tu, ku, su, uu, order)  # (order+1, ku+1, n)
+            bv = _basis_derivatives(tv, kv, sv, vv, order)
+            iu = su[:, None] - ku + ru[None, :]
+            iv = sv[:, None] - kv + rv[None, :]
+            # The (kv+1) x (ku+1) control points acting at each point, v index first: (n, j, i*3).
+            local = self._padded[iu[:, None, :], iv[:, :, None]].reshape(len(uu), kv + 1, -1)
+            # Contract v, then u, as batched matrix products (3-5x faster than einsum here).
+            m = order + 1
+            along_v = np.matmul(bv.transpose(2, 0, 1), local)  # (n, b, i*3)
+            along_v = along_v.reshape(len(uu), m, ku + 1, 3).transpose(0, 2, 1, 3)
+            both = np.matmul(bu.transpose(2, 0, 1), along_v.reshape(len(uu), ku + 1, m * 3))
+            out[:, :, lo : lo + _CHUNK] = both.reshape(len(uu), m, m, 3).transpose(1, 2, 0, 3)
+        return out
+
+    def evaluate(self, u, v, du: int = 0, dv: int = 0) -> np.ndarray:
+        """Points (or a partial derivative) of the surface at (u, v).
+
+        Parameters
+        ----------
+        u, v : (N,) float or scalars
+            Broadcast against each other.
+        du, dv : int
+            Derivative orders.
+
+        Returns
+        -------
+        (N, 3) float
+        """
+        if du < 0 or dv < 0:
+            raise ValueError(f"derivative orders must be non-negative, got ({du}, {dv})")
+        order = max(du, dv)
+        return self.derivatives(u, v, order)[du, dv]
+
+    def normal(self, u, v) -> np.ndarray:
+        """Outward unit normals ``Su x Sv / |Su x Sv|`` at (u, v), shape (N, 3)."""
+        d = self.derivatives(u, v, 1)
+        n = np.cross(d[1, 0], d[0, 1])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def grid_parameters(self, n_u: int, n_v: int) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters of a regular sampling grid: n_u in u (without the repeated end when closed),
+        n_v in v with both ends."""
+        if n_u < 2 or n_v < 2:
+            raise ValueError(f"grid sizes must be at least 2, got ({n_u}, {n_v})")
+        a, b = self.domain_u
+        u = np.linspace(a, b, n_u, endpoint=not self.closed_u)
+        return u, np.linspace(*self.domain_v, n_v)
+
+    def evaluate_grid(self, u, v) -> np.ndarray:
+        """Points on the tensor grid of parameters u (n_u,) x v (n_v,), shape (n_v, n_u, 3)."""
+        u = self._wrap_u(np.atleast_1d(np.asarray(u, dtype=np.float64)))
+        v = self._clip_v(np.atleast_1d(np.asarray(v, dtype=np.float64)))
+        bu = _design_matrix(self.knots_u, self.degree_u, u)
+        bv = _design_matrix(self.knots_v, self.degree_v, v).toarray()
+        along_v = np.einsum("ijd,bj->ibd", self._padded, bv)  # (n_basis_u, n_v, 3): small
+        out = bu @ along_v.reshape(len(along_v), -1)  # sparse (n_u, n_basis_u) times dense
+        return np.asarray(out).reshape(len(u), len(v), 3).transpose(1, 0, 2)
+
+    def sample_grid(self, n_u: int, n_v: int) -> np.ndarray:
+        """Points on a regular (n_v, n_u) parameter grid, see :meth:`grid_parameters`."""
+        return self.evaluate_grid(*self.grid_parameters(n_u, n_v))
+
+    def iso_v(self, v: float) -> BSpline:
+        """The iso-curve at v as a 3D :class:`scipy.interpolate.BSpline` in u.
+
+        For a loft it is the plane section at height v; periodic when the surface is.
+        """
+        bv = _design_matrix(self.knots_v, self.degree_v, self._clip_v(np.atleast_1d(float(v))))
+        c = np.einsum("ijd,j->id", self._padded, bv.toarray()[0])
+        return BSpline.construct_fast(
+            self.knots_u, c, self.degree_u, extrapolate="periodic" if self.periodic_u else False
+        )
+
+    # -- projection
+
+    def _seed_parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """The projection seed grid's u (n_u,) and v (n_v,), computed once per surface.
+
+        u: 2 a knot span, at least 512. v: rows close enough that the section does not move
+        sideways by more than one u-seed spacing from one row to the next. On a twisted blade the
+        section at the nearest row is shifted sideways; if the shift reached the thickness of a thin
+        trailing edge, the nearest seed of a point near it could lie on the other side (measured:
+        4 spacings still let 2 in 1e5 points near a 0.12 mm edge radius take the wrong side).
+        """
+        cached = self._seed_cache.get("parameters")
+        if cached is not None:
+            return cached
+        (u0, u1), (v0, v1) = self.domain_u, self.domain_v
+        knots = np.unique(self.knots_u[(self.knots_u >= u0) & (self.knots_u <= u1)])
+        us = (knots[:-1, None] + np.diff(knots)[:, None] * np.array([0.0, 0.5])).ravel()
+        if len(us) < 512:
+            us = np.linspace(u0, u1, 512, endpoint=False)
+        if not self.closed_u:
+            us = np.append(us, u1)
+        # Sideways rate: Sv without its component along the mean Sv direction (the stacking axis).
+        pu, pv = np.linspace(u0, u1, 256, endpoint=False), np.linspace(v0, v1, 17)
+        uu, vv = (x.ravel() for x in np.meshgrid(pu, pv))
+        d = self.derivatives(uu, vv, 1)
+        axis = d[0, 1].mean(axis=0)
+        axis /= np.linalg.norm(axis)
+        sideways = float(np.linalg.norm(d[0, 1] - np.outer(d[0, 1] @ axis, axis), axis=1).max())
+        spacing_u = float(np.median(np.linalg.norm(d[1, 0], axis=1))) * float(np.median(np.diff(us)))
+        rows = int(np.clip(np.ceil(sideways * (v1 - v0) / spacing_u), 32, 2048))
+        knots_v = np.unique(self.knots_v[(self.knots_v >= v0) & (self.knots_v <= v1)])
+        rows = max(rows, 4 * (len(knots_v) - 1))
+        vs = np.linspace(v0, v1, rows + 1)
+        self._seed_cache["parameters"] = (us, vs)
+        return us, vs
+
+    def _seed_tree(self) -> cKDTree:
+        """KD-tree of the surface points on the seed grid (built once per surface)."""
+        tree = self._seed_cache.get("tree")
+        if tree is None:
+            tree = cKDTree(self.evaluate_grid(*self._seed_parameters()).reshape(-1, 3))
+            self._seed_cache["tree"] = tree
+        return tree
+
+    def project(
+        self, points3, *, initial=None, iterations: int = 30, tol: float = 1e-11,
+    ) -> SurfaceProjection:
+        """Closest points on the surface, vectorised: KD-tree seeds on a grid, then Newton.
+
+        Parameters
+        ----------
+        points3 : (N, 3) float
+            Query points.
+        initial : ((N,) float, (N,) float), optional
+            Starting parameters (u, v) when they are known (a point made from a known place on the
+            surface); otherwise the nearest point of a seed grid.
+        iterations : int
+            Most Newton steps.
+        tol : float
+            A point has converged when its step moves the foot less than this (mm).
+
+        Returns
+        -------
+        SurfaceProjection
+            Feet and signed distances (positive outside the material).
+
+        Notes
+        -----
+        Newton on ``f(u, v) = |S(u, v) - q|^2 / 2``: gradient ``(r.Su, r.Sv)``, Hessian
+        ``[[Su.Su + r.Suu, Su.Sv + r.Suv], [., Sv.Sv + r.Svv]]`` with ``r = S - q``; where the
+        Hessian is not positive definite the Gauss-Newton matrix (without the ``r.`` terms) is used.
+        Safeguards: each step is clipped to one seed spacing (a seed cannot jump to the other sheet
+        of a thin blade); a step that increases the distance is undone and the point's step limit
+        cut to a quarter of it, to grow back after good steps (a trust region); a foot on a v boundary with the gradient pointing out of the domain moves in u
+        only; the result is never worse than its start. Near a thin edge the nearest seeds can lie
+        on both sides: when one of the 8 nearest seeds is more than 4 seed spacings round the
+        section from the nearest, a second Newton starts there and the closer foot is kept.
+
+        Tested against brute force on 1e5 points up to 0.1 mm from a surface with 0.12 mm edge
+        radii. Much farther from a tight edge than its radius the distance has several local
+        minima round it, and a point may (about 1 in 2e4 at 0.3 mm) end on the wrong one.
+        """
+        q = np.asarray(points3, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != 3:
+            raise ValueError(f"points3 must have shape (N, 3), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError("points3 contains NaN or infinite values")
+        us, vs = self._seed_parameters()
+        cap = (float(np.max(np.diff(us))), float(np.max(np.diff(vs))))
+        alternative = None
+        if initial is None:
+            _, near = self._seed_tree().query(q, k=_SEEDS_K)
+            u, v = us[near[:, 0] % len(us)], vs[near[:, 0] // len(us)]
+            du = np.abs(us[near % len(us)] - u[:, None])
+            if self.closed_u:
+                period = self.domain_u[1] - self.domain_u[0]
+                du = np.minimum(du, period - du)
+            far = du > _FAR_SEEDS * cap[0]
+            rows = np.flatnonzero(far.any(axis=1))
+            if rows.size:
+                pick = near[rows, np.argmax(far[rows], axis=1)]
+                alternative = (rows, us[pick % len(us)], vs[pick // len(us)])
+        else:
+            u, v = (np.array(x, dtype=np.float64).reshape(len(q)) for x in initial)
+            u, v = self._wrap_u(u), self._clip_v(v)
+        u, v = self._newton(q, u, v, cap, iterations, tol)
+        if alternative is not None:
+            rows, ua, va = alternative
+            ua, va = self._newton(q[rows], ua, va, cap, iterations, tol)
+            better = (np.linalg.norm(self.evaluate(ua, va) - q[rows], axis=1)
+                      < np.linalg.norm(self.evaluate(u[rows], v[rows]) - q[rows], axis=1))
+            u[rows[better]], v[rows[better]] = ua[better], va[better]
+        d = self.derivatives(u, v, 1)
+        foot = d[0, 0]
+        dist = np.linalg.norm(q - foot, axis=1)
+        normal = np.cross(d[1, 0], d[0, 1])
+        side = np.einsum("ij,ij->i", q - foot, normal)
+        signed = np.where(side < 0, -dist, dist)
+        return SurfaceProjection(u=u, v=v, foot=foot, signed_distance=signed)
+
+    def _newton(self, q, u, v, cap, iterations, tol):
+        """Safeguarded Newton iterations of :meth:`project` from (u, v); returns the feet's (u, v)."""
+        u, v = u.copy(), v.copy()
+        n = len(q)
+        start_u, start_v = u.copy(), v.copy()
+        start_dist = None
+        trust = np.ones(n)  # the step limit, as a fraction of one seed spacing
+        best = np.full(n, np.inf)  # distance at the accepted parameters
+        prev_u, prev_v = u.copy(), v.copy()
+        last_u, last_v = np.zeros(n), np.zeros(n)  # the last step taken
+        v_lo, v_hi = self.domain_v
+        active = np.arange(n)
+        for _ in range(iterations):
+            if active.size == 0:
+                break
+            d = self.derivatives(u[active], v[active], 2)
+            r = d[0, 0] - q[active]
+            dist = np.linalg.norm(r, axis=1)
+            if start_dist is None:
+                start_dist = dist.copy()
+            # A trust region: undo a step that went uphill (Newton overshooting near a tight edge)
+            # and allow a quarter of it next; after a good step the limit grows back.
+            uphill = dist > best[active] * (1 + 1e-12) + 1e-15
+            good = active[~uphill]
+            trust[good] = np.minimum(2 * trust[good], 1.0)
+            if np.any(uphill):
+                back = active[uphill]
+                failed = np.maximum(np.abs(last_u[back]) / cap[0], np.abs(last_v[back]) / cap[1])
+                trust[back] = 0.25 * failed
+                u[back], v[back] = prev_u[back], prev_v[back]
+                d[:, :, uphill] = self.derivatives(u[back], v[back], 2)
+                r[uphill] = d[0, 0, uphill] - q[back]
+                dist[uphill] = np.linalg.norm(r[uphill], axis=1)
+            best[active] = dist
+            su, sv = d[1, 0], d[0, 1]
+            g1 = np.einsum("ij,ij->i", r, su)
+            g2 = np.einsum("ij,ij->i", r, sv)
+            a11 = np.einsum("ij,ij->i", su, su)
+            a12 = np.einsum("ij,ij->i", su, sv)
+            a22 = np.einsum("ij,ij->i", sv, sv)
+            h11 = a11 + np.einsum("ij,ij->i", r, d[2, 0])
+            h12 = a12 + np.einsum("ij,ij->i", r, d[1, 1])
+            h22 = a22 + np.einsum("ij,ij->i", r, d[0, 2])
+            newton = (h11 > 0) & (h11 * h22 - h12 * h12 > 0)
+            h11 = np.where(newton, h11, a11)
+            h12 = np.where(newton, h12, a12)
+            h22 = np.where(newton, h22, a22)
+            det = h11 * h22 - h12 * h12
+            det = np.where(det > 0, det, 1.0)
+            step_u = -(h22 * g1 - h12 * g2) / det
+            step_v = -(h11 * g2 - h12 * g1) / det
+            vv = v[active]
+            pinned = ((vv <= v_lo) & (g2 > 0)) | ((vv >= v_hi) & (g2 < 0))
+            step_u = np.where(pinned, -g1 / h11, step_u)
+            step_v = np.where(pinned, 0.0, step_v)
+            full = np.linalg.norm(su * step_u[:, None] + sv * step_v[:, None], axis=1)
+            t = trust[active]
+            step_u = np.clip(step_u, -t * cap[0], t * cap[0])
+            step_v = np.clip(step_v, -t * cap[1], t * cap[1])
+            prev_u[active], prev_v[active] = u[active], vv
+            last_u[active], last_v[active] = step_u, step_v
+            u[active] = self._wrap_u(u[active] + step_u)
+            v[active] = np.clip(vv + step_v, v_lo, v_hi)
+            # Converged: the whole (unclipped) Newton step moves the foot less than tol.
+            active = active[full >= tol]
+        # Newton never returns something worse than where it started.
+        if start_dist is not None:
+            worse = start_dist < np.linalg.norm(self.evaluate(u, v) - q, axis=1)
+            u[worse], v[worse] = start_u[worse], start_v[worse]
+        return u, v
+
+    # -- new surfaces from this one
+
+    def transformed(self, rotation, translation) -> BladeSurface:
+        """The surface moved rigidly: control points ``R p + T`` (B-splines are affine invariant)."""
+        R = np.asarray(rotation, dtype=np.float64)
+        T = np.asarray(translation, dtype=np.float64)
+        if R.shape != (3, 3) or T.shape != (3,):
+            raise ValueError(f"rotation must be (3, 3) and translation (3,), got {R.shape}, {T.shape}")
+        return BladeSurface(
+            self.knots_u, self.knots_v, self.degree_u, self.degree_v,
+            self.control_points @ R.T + T, self.periodic_u, self.joins_u,
+        )
+
+    def reversed_u(self) -> BladeSurface:
+        """The same surface with u running the other way (the normal flipped): u -> a + b - u."""
+        a, b = self.domain_u
+        tu = (a + b) - self.knots_u[::-1]
+        cp = self.control_points[::-1]
+        if self.periodic_u:
+            # Reversing the padded layout puts the repeated rows first: roll them to the end.
+            full = self._padded[::-1]
+            cp = full[: len(self.control_points)]
+        # The part order reverses with u: the joins no longer follow Section.joins, so drop them.
+        return BladeSurface(tu, self.knots_v, self.degree_u, self.degree_v, cp, self.periodic_u)
+
+    def swapped_uv(self) -> BladeSurface:
+        """The surface with u and v exchanged (for a clamped surface closed round v)."""
+        if self.periodic_u:
+            raise ValueError("cannot swap u and v of a surface periodic in u")
+        return BladeSurface(
+            self.knots_v, self.knots_u, self.degree_v, self.degree_u,
+            np.swapaxes(self.control_points, 0, 1), False,
+        )
+
+
+# --- lofting ------------------------------------------------------------------------------------
+
+
+def _check_curve(curve, index: int) -> BSpline:
+    if not isinstance(curve, BSpline) or not is_closed(curve):
+        raise InputError(f"section {index}: expected a closed (periodic) BSpline curve")
+    if curve.c.ndim != 2 or curve.c.shape[1] != 2:
+        raise InputError(f"section {index}: expected a 2D curve, got coefficients {curve.c.shape}")
+    return curve
+
+
+def _gauss_points(a: np.ndarray, b: np.ndarray, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on n_sub equal sub-intervals of each [a_i, b_i].
+
+    Returns (P, n_sub, 8) nodes and weights (the weights include the half-lengths)."""
+    edges = a[:, None] + (b - a)[:, None] * np.linspace(0, 1, n_sub + 1)[None, :]
+    half = np.diff(edges, axis=1) / 2
+    mid = (edges[:, :-1] + edges[:, 1:]) / 2
+    x = mid[..., None] + half[..., None] * _GL_X
+    return x, half[..., None] * _GL_W
+
+
+def _measure_tables(curve: BSpline, bounds: np.ndarray, per_span: int = 2):
+    """Cumulative arc length and turning along each part [bounds[i], bounds[i+1]].
+
+    The table nodes are the curve's knots in the part, each span cut in ``per_span``: every cell
+    then lies in one polynomial piece, where 8-point Gauss-Legendre integrates the speed and the
+    turning rate to near round-off (a uniform table cuts through the knots of a dense curve).
+
+    Returns
+    -------
+    list of (grid, length, turning), one per part
+        Node parameters, and arc length and integral of |curvature| ds from the part's start.
+    """
+    a, b = float(curve.t[curve.k]), float(curve.t[-curve.k - 1])
+    knots = np.unique(curve.t[curve.k : len(curve.t) - curve.k])[:-1]
+    knots = np.concatenate([knots - (b - a), knots, knots + (b - a)])  # parts may run past b
+    frac = np.arange(per_span) / per_span
+    out = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        inner = knots[(knots > lo) & (knots < hi)]
+        edges = np.concatenate([[lo], inner, [hi]])
+        grid = np.append((edges[:-1, None] + np.diff(edges)[:, None] * frac).ravel(), hi)
+        x, w = _gauss_points(grid[:-1], grid[1:], 1)
+        d1 = curve(x.ravel(), 1).reshape(*x.shape, 2)
+        d2 = curve(x.ravel(), 2).reshape(*x.shape, 2)
+        speed = np.linalg.norm(d1, axis=-1)
+        cross = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0])
+        length = np.concatenate([[0.0], np.cumsum((speed * w).sum(axis=(1, 2)))])
+        turning = np.concatenate([[0.0], np.cumsum((cross / speed**2 * w).sum(axis=(1, 2)))])
+        out.append((grid, length, turning))
+    return out
+
+
+def _measure_rate(curve: BSpline, t: np.ndarray, weights) -> np.ndarray:
+    """d mu / dt = w_s |p'| + w_k |p' x p''| / |p'|^2, the measure's density in the parameter."""
+    d1, d2 = curve(t, 1), curve(t, 2)
+    speed = np.linalg.norm(d1, axis=-1)
+    cross = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0])
+    return weights[0] * speed + weights[1] * cross / speed**2
+
+
+def _invert_measure(curve: BSpline, grid, mu, weights, target) -> np.ndarray:
+    """Parameters where a measure (arc length: ``weights = (1, 0)``) reaches ``target``: inside
+    the table cell that brackets each target, linear interpolation, then Newton (kept in the
+    cell) with the integral from the cell's start by 8-point Gauss-Legendre.
+
+    The linear inversion alone slides the samples by ~1e-4 mm along the curve, differently on
+    each section; the loft between sections then converges as h^2.5 instead of h^4 in the
+    section spacing, and the re-interpolation error at the sections is 1e4 times larger
+    (measured); after the Newton steps the samples are exact to round-off.
+    """
+    j = np.clip(np.searchsorted(mu, target, side="right") - 1, 0, len(grid) - 2)
+    lo, hi = grid[j], grid[j + 1]
+    t = lo + (hi - lo) * (target - mu[j]) / np.maximum(mu[j + 1] - mu[j], 1e-300)
+    for _ in range(3):
+        half = 0.5 * (t - lo)
+        x = (lo + half)[:, None] + half[:, None] * _GL_X[None, :]
+        rate = _measure_rate(curve, x.ravel(), weights).reshape(x.shape)
+        now = mu[j] + (rate * _GL_W).sum(axis=1) * half
+        t = np.clip(t - (now - target) / _measure_rate(curve, t, weights), lo, hi)
+    return t
+
+
+def _part_bounds(curve: BSpline, joins) -> np.ndarray:
+    """(5,) parameters: the four joins and the first one a period later (parts side a, TE, side b, LE)."""
+    a = float(curve.t[curve.k])
+    b = float(curve.t[-curve.k - 1])
+    j = np.asarray(joins, dtype=np.float64)
+    if j.shape != (4,) or not np.all(np.isfinite(j)):
+        raise InputError(f"joins must be 4 finite parameters, got {np.shape(joins)}")
+    j = a + np.mod(j - a, b - a)
+    start = j[0]
+    rel = np.mod(j - start, b - a)
+    if np.any(np.diff(rel) <= 0):
+        raise InputError(f"joins must increase round the curve, got {j.tolist()}")
+    return np.append(start + rel, start + (b - a))
+
+
+def _allocate(weights: np.ndarray, total: int, minimum: int, even: int | None) -> np.ndarray:
+    """Integer counts proportional to weights, summing to total, each >= minimum; counts[even] even."""
+    raw = weights / weights.sum() * total
+    counts = np.maximum(np.floor(raw).astype(int), minimum)
+    if even is not None and counts[even] % 2:
+        counts[even] += 1
+    while counts.sum() < total:
+        order = np.argsort(counts - raw)
+        i = next(i for i in order if i != even) if even is not None else order[0]
+        counts[i] += 1
+    while counts.sum() > total:
+        order = np.argsort(raw - counts)
+        i = next(i for i in order if i != even and counts[i] > minimum)
+        counts[i] -= 1
+    return counts
+
+
+def resample_sections(
+    curves: Sequence[BSpline], *, n_u: int, joins=None, starts=None,
+    turning_weight: float = TURNING_WEIGHT,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Corresponding points on every section, for skinning.
+
+    **Correspondence** is by arc length: with joins, the loop is cut into its four parts (side a,
+    trailing edge, side b, leading edge, in ``Section.joins`` order) and every section gets the same
+    number of points in each part, at the same fractions of that part's arc length, so the part
+    boundaries line up from section to section. The first point is the middle of the trailing
+    edge, where CAD systems expect the seam. Without joins the whole loop is one part, from u = 0
+    of each curve or from ``starts``.
+
+    **Density**: the fractions are common to all sections but not evenly spaced. They are evenly
+    spaced in a measure that mixes arc length and turning (the integral of |curvature| ds), each
+    normalised by its total round the section and averaged over the sections::
+
+        d mu = (1 - w) ds / L + w |kappa| ds / T,       w = ``turning_weight``
+
+    and the parts' point counts are their shares of mu. Arc length alone starves the edges (a 0.12
+    mm radius on a 100 mm loop gets a point every 0.13 mm at n_u = 800, and the re-interpolated
+    curve is 3.2e-4 mm off there); with w = 0.5 the edges get points in proportion to how much they
+    bend (1.4e-10 mm; on the fan blade's fitted sections 3.7e-4 against 6.6e-3 mm at n_u = 400). Spacing the points of *each* section evenly in its
+    own mu would line up curvature rather than arc length, and curvature moves round a section as
+    the blade's camber and edge radii change: 0.03-0.3 mm off between the sections of a design
+    without joins, against 7e-4 mm by arc length (measured).
+
+    Parameters
+    ----------
+    curves : sequence of closed 2D BSpline
+    n_u : int
+        Points per section.
+    joins : sequence of (4,) float, optional
+        Each curve's join parameters.
+    starts : (S,) float, optional
+        Without joins: the parameter of each curve where the correspondence starts (default 0).
+    turning_weight : float
+        w above, in [0, 1].
+
+    Returns
+    -------
+    samples : (S, n_u, 2) float
+        The corresponding points.
+    starts : (4,) int or None
+        Index of the first sample of each part, in the order of the joins (None without joins).
+    """
+    if n_u < 2 * DEGREE + 2:
+        raise ValueError(f"n_u must be at least {2 * DEGREE + 2}, got {n_u}")
+    return _Correspondence.build(curves, joins, starts, turning_weight).sample(n_u)
+
+
+@dataclass(frozen=True, slots=True)
+class _Correspondence:
+    """What :func:`resample_sections` needs that does not depend on n_u (reused while the loft
+    refines n_u): the curves, their parts' arc-length tables, the mean measure of each part."""
+
+    curves: list
+    tables: list  # per section, per part: (grid, length, turning)
+    phi: np.ndarray  # arc-length fractions of the mean-measure table
+    mean_mu: np.ndarray  # (parts, len(phi))
+    has_joins: bool
+
+    @classmethod
+    def build(cls, curves, joins, starts, turning_weight) -> _Correspondence:
+        curves = [_check_curve(c, i) for i, c in enumerate(curves)]
+        if not 0.0 <= turning_weight <= 1.0:
+            raise ValueError(f"turning_weight must be in [0, 1], got {turning_weight}")
+        if joins is not None and len(joins) != len(curves):
+            raise InputError(f"got {len(joins)} joins for {len(curves)} sections")
+        if starts is not None and (joins is not None or len(starts) != len(curves)):
+            raise InputError("give one start per section, and only without joins")
+        bounds = []
+        for i, c in enumerate(curves):
+            if joins is None:
+                a, b = float(c.t[c.k]), float(c.t[-c.k - 1])
+                first = a if starts is None else a + np.mod(float(starts[i]) - a, b - a)
+                bounds.append(np.array([first, first + (b - a)]))
+            else:
+                bounds.append(_part_bounds(c, joins[i]))
+        tables = [_measure_tables(c, bd) for c, bd in zip(curves, bounds, strict=True)]
+        # mu of each part as a function of the arc-length fraction phi in the part, averaged
+        # over the sections on a fine common phi grid.
+        phi = np.linspace(0.0, 1.0, _PHI_TABLE + 1)
+        mean_mu = np.zeros((len(bounds[0]) - 1, len(phi)))
+        for parts in tables:
+            total_length = sum(length[-1] for _, length, _ in parts)
+            total_turning = sum(turning[-1] for _, _, turning in parts)
+            for p, (_, length, turning) in enumerate(parts):
+                mu = ((1 - turning_weight) * length / total_length
+                      + turning_weight * turning / total_turning)
+                mean_mu[p] += np.interp(phi, length / length[-1], mu) / len(tables)
+        return cls(curves, tables, phi, mean_mu, joins is not None)
+
+    def sample(self, n_u: int) -> tuple[np.ndarray, np.ndarray | None]:
+        if self.has_joins:
+            counts = _allocate(self.mean_mu[:, -1], n_u, minimum=DEGREE + 1, even=1)  # 1: TE
+        else:
+            counts = np.array([n_u])
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        out = np.empty((len(self.curves), n_u, 2))
+        for p in range(len(counts)):
+            # The common fractions: even steps of the mean mu. (Their round-off is the same on
+            # every section, so it cannot make corresponding points slide between sections.)
+            mu = self.mean_mu[p]
+            fractions = np.interp(np.arange(counts[p]) / counts[p] * mu[-1], mu, self.phi)
+            for i, (c, parts) in enumerate(zip(self.curves, self.tables, strict=True)):
+                grid, length, _ = parts[p]
+                t = _invert_measure(c, grid, length, (1.0, 0.0), fractions * length[-1])
+                out[i, offsets[p] : offsets[p + 1]] = c(t)
+        if not self.has_joins:
+            return out, None
+        shift = offsets[1] + counts[1] // 2  # the middle of the trailing edge comes first
+        out = np.roll(out, -shift, axis=1)
+        return out, np.mod(offsets[:4] - shift, n_u)
+
+
+def _signed_area(points: np.ndarray) -> float:
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _loft_once(correspondence, heights, frame, n_u, degree_v, exponent) -> BladeSurface:
+    if n_u < 2 * DEGREE + 2:
+        raise ValueError(f"n_u must be at least {2 * DEGREE + 2}, got {n_u}")
+    curves = correspondence.curves
+    samples, part_starts = correspondence.sample(n_u)
+    for i, pts in enumerate(samples):
+        if _signed_area(pts) <= 0:
+            raise InputError(f"section {i}: the curve runs clockwise; sections must be CCW")
+    # One parameter vector for all sections: the average of their chord-length parameters.
+    u = np.mean([parameterize(pts, closed=True, exponent=exponent) for pts in samples], axis=0)
+    u[0] = 0.0
+    # All sections share u, hence the collocation matrix: one periodic solve with the S sections
+    # side by side as a vector-valued right-hand side (bspline.interpolate_closed, one section a
+    # call, took 18 ms each at n_u = 768). Same construction as interpolate_closed.
+    n_s = len(curves)
+    rhs = samples.transpose(1, 0, 2).reshape(n_u, 2 * n_s)
+    fit = make_interp_spline(np.append(u, 1.0), np.vstack([rhs, rhs[:1]]), k=DEGREE,
+                             bc_type="periodic")
+    t_u = fit.t
+    cp2 = fit.c[:n_u].reshape(n_u, n_s, 2).transpose(1, 0, 2)  # (S, n_u, 2) independent
+    cp3 = np.stack([frame.to_3d(c, h) for c, h in zip(cp2, heights, strict=True)])  # (S, n_u, 3)
+    k_v = min(degree_v, n_s - 1)
+    span = make_interp_spline(heights, cp3.reshape(n_s, -1), k=k_v)
+    cp = span.c.reshape(len(span.c), n_u, 3).transpose(1, 0, 2)
+    joins_u = None if part_starts is None else u[part_starts]
+    return BladeSurface(t_u, span.t, DEGREE, k_v, cp, True, joins_u)
+
+
+def loft_sections(
+    curves: Sequence[BSpline],
+    heights,
+    frame: Frame | None = None,
+    *,
+    joins=None,
+    starts=None,
+    n_u: int | None = None,
+    degree_v: int = 3,
+    exponent: float = 1.0,
+    tol: float = LOFT_TOLERANCE,
+    max_n_u: int = 2048,
+) -> BladeSurface:
+    """Skin closed section curves into one B-spline surface.
+
+    Parameters
+    ----------
+    curves : sequence of S closed 2D BSpline
+        The final sections (intact and repaired), CCW in the frame's (e1, e2) plane.
+    heights : (S,) float
+        Their heights along the frame axis, strictly increasing (mm).
+    frame : Frame, optional
+        The blade frame (default: +z stacking axis).
+    joins : sequence of S (4,) float, optional
+        The sections' join parameters (``Section.joins``): the part boundaries line up on the
+        surface. Without them, corresponding points are at equal fractions of the resampling
+        measure (:func:`resample_sections`) from u = 0, or from ``starts``.
+    starts : (S,) float, optional
+        Without joins: the parameter on each curve of a corresponding feature where the
+        correspondence starts (a trailing-edge tip, say).
+    n_u : int, optional
+        Points per section in the resampling (= control points round the section). Default:
+        chosen by measurement, refined from ``max(256, 4 max n_c)`` until :func:`loft_residuals`
+        is below ``tol`` at every section (up to ``max_n_u``).
+    degree_v : int
+        Span-wise degree, reduced to S - 1 for fewer sections. 3 (not-a-knot cubic) is argued in
+        the module docstring.
+    exponent : float
+        Parameterisation exponent of the common u: 1 (chord length, the default) or 0.5
+        (centripetal). The resampled points are dense and on a smooth curve, so chord length is
+        close to arc length, the smoothest parameterisation; centripetal, made for sparse data,
+        distorts where the resampling spacing changes 100-fold from side to edge (measured at
+        n_u = 400: 4.4e-6 mm against 8.7e-9 mm off an ellipse with 0.12 mm tip radii; 5.5e-4
+        against 3.7e-4 mm on the fan blade's fitted sections).
+    tol : float
+        Deviation goal of the automatic n_u (mm).
+    max_n_u : int
+        Largest automatic n_u. If tol is not met there, the surface is returned with a warning
+        (the section curves then wiggle on a scale finer than max_n_u resolves).
+
+    Returns
+    -------
+    BladeSurface
+        Periodic in u (degree 5), v = height (mm); iso-curves v = h are plane sections.
+
+    Raises
+    ------
+    InputError
+        Fewer than two sections, heights not strictly increasing, a section that is not a closed
+        2D curve or runs clockwise, joins of the wrong shape.
+
+    Warns
+    -----
+    UserWarning
+        If the automatic n_u cannot reach ``tol`` by ``max_n_u``.
+
+    References
+    ----------
+    Piegl & Tiller, The NURBS Book, section 10.3 (skinning); Lyu et al. 2017, section 7 (the repaired
+    blade model by lofting the repaired and intact sections).
+    """
+    curves = [_check_curve(c, i) for i, c in enumerate(curves)]
+    h = np.asarray(heights, dtype=np.float64)
+    if len(curves) < 2:
+        raise InputError(f"lofting needs at least 2 sections, got {len(curves)}")
+    if h.shape != (len(curves),) or not np.all(np.isfinite(h)):
+        raise InputError(f"heights must be {len(curves)} finite numbers, got shape {h.shape}")
+    if np.any(np.diff(h) <= 0):
+        raise InputError(f"section heights must be strictly increasing, got {h.tolist()}")
+    if not 1 <= degree_v <= 5:
+        raise ValueError(f"degree_v must be 1 to 5, got {degree_v}")
+    frame = Frame.from_axis((0.0, 0.0, 1.0)) if frame is None else frame
+    correspondence = _Correspondence.build(curves, joins, starts, TURNING_WEIGHT)
+    if n_u is not None:
+        return _loft_once(correspondence, h, frame, int(n_u), degree_v, exponent)
+    # Refine n_u until the loft is within tol of every section: each step predicts the n_u that
+    # meets tol from the error's measured rate of convergence (about n^-4 to n^-6, see
+    # resample_sections), at least 1.3x and at most 3x the last.
+    n = _round4(max(256, 4 * max(len(c.t) - 2 * c.k - 1 for c in curves)))
+    history = []
+    while True:
+        surface = _loft_once(correspondence, h, frame, n, degree_v, exponent)
+        worst = float(np.max(loft_residuals(surface, curves, h, frame)))
+        history.append((n, worst))
+        if worst <= tol:
+            return surface
+        if n >= max_n_u:
+            warnings.warn(
+                f"loft: {worst:.3g} mm from a section at n_u = {n}, above the goal of {tol:g} mm "
+                "(the section curves wiggle on a finer scale than n_u resolves)",
+                stacklevel=2,
+            )
+            return surface
+        rate = 4.0
+        if len(history) > 1:
+            (n0, e0), (n1, e1) = history[-2:]
+            rate = float(np.clip(np.log(e0 / e1) / np.log(n1 / n0), 2.0, 8.0)) if e1 < e0 else 2.0
+        factor = float(np.clip(1.1 * (worst / tol) ** (1.0 / rate), 1.3, 3.0))
+        n = min(max_n_u, _round4(n * factor))
+
+
+def _round4(n: float) -> int:
+    return int(math.ceil(n / 4) * 4)
+
+
+def loft(sections, frame: Frame | None = None, **options) -> BladeSurface:
+    """:func:`loft_sections` of :class:`~bladerepair.section.Section` objects (their curve, height
+    and joins), in increasing height; their parts must come in the same order.
+
+    Raises
+    ------
+    InputError
+        As :func:`loft_sections`, and if the sections' ``part_names`` differ.
+    """
+    sections = list(sections)
+    names = {tuple(getattr(s, "part_names", ())) for s in sections}
+    if len(names) > 1:
+        # The same join index must be the same boundary on every section (joins_u relies on it).
+        raise InputError(f"the sections' parts come in different orders: {sorted(names)}")
+    return loft_sections(
+        [s.curve for s in sections],
+        [s.height for s in sections],
+        frame,
+        joins=[s.joins for s in sections],
+        **options,
+    )
+
+
+def _span_samples(t: np.ndarray, k: int, per_span: int) -> np.ndarray:
+    """per_span parameters inside each knot span of the domain, at (j + 1/2) / per_span."""
+    knots = np.unique(t[k : len(t) - k])
+    frac = (np.arange(per_span) + 0.5) / per_span
+    return (knots[:-1, None] + np.diff(knots)[:, None] * frac[None, :]).ravel()
+
+
+def loft_residuals(
+    surface: BladeSurface, curves: Sequence[BSpline], heights, frame: Frame | None = None,
+    *, per_span: int = 4,
+) -> np.ndarray:
+    """Largest distance between each section curve and the surface's plane section at its height.
+
+    Both ways, a two-sided Hausdorff distance: points of the surface's iso-curve v = h projected
+    onto the section curve, and points of the curve onto the iso-curve (closest points by Newton,
+    :func:`bladerepair.bspline.project_points`). The points are ``per_span`` a knot span of each
+    curve, between the knots: the iso-curve interpolates the resampled points at its knots, and its
+    error peaks between them.
+
+    Returns
+    -------
+    (S,) float
+        mm, one per section.
+    """
+    frame = Frame.from_axis((0.0, 0.0, 1.0)) if frame is None else frame
+    out = np.empty(len(curves))
+    for i, (c, h) in enumerate(zip(curves, np.asarray(heights, dtype=np.float64), strict=True)):
+        iso3 = surface.iso_v(h)
+        uv, _ = frame.to_plane(iso3.c)
+        iso = BSpline.construct_fast(iso3.t, uv, iso3.k, extrapolate=iso3.extrapolate)
+        there = c(_span_samples(c.t, c.k, per_span))
+        back = iso(_span_samples(iso.t, iso.k, per_span))
+        out[i] = max(
+            project_points(iso, there).distance.max(), project_points(c, back).distance.max()
+        )
+    return out
