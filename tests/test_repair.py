@@ -116,3 +116,12 @@ def test_every_section_defective_is_refused(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "every section is defective" in err and len(err.splitlines()) == 1
+
+
+def test_leading_edges_are_consistent_along_the_span(repaired):
+    # the compressor's hub has equal edge radii: the nose must still be the same edge everywhere
+    secs = [rep.section for rep in repaired.sections]
+    for a, b in zip(secs, secs[1:], strict=False):
+        nose_a, nose_b = a.curve(0.0), b.curve(0.0)
+        tail_a = a.curve(0.5 * (a.joins[1] + a.joins[2]))
+        assert np.linalg.norm(nose_b - nose_a) < np.linalg.norm(nose_b - tail_a)

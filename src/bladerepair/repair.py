@@ -207,6 +207,33 @@ def _chain(references: Section, band_points, band_features, *, mode, tol):
     return out
 
 
+def _consistent_leading_edges(sections, ordered, heights, *, exponent, tol) -> None:
+    """Make every fitted section take the same edge as its leading edge (in place, in the list).
+
+    ``fit_section`` calls the blunter edge the leading one; where the two radii are alike (a
+    compressor hub) it may pick the other end, and a loft would then twist through itself. Adjacent
+    sections are similar, so a section whose nose lies nearer its neighbour's tail than its
+    neighbour's nose is flipped relative to it. The majority decides which way is right; the others
+    are refitted with the nearest agreeing section's nose as ``leading_edge_near``.
+    """
+    idx = [i for i, s in enumerate(sections) if s is not None]
+    if len(idx) < 2:
+        return
+    nose = {i: sections[i].curve(0.0) for i in idx}
+    tail = {i: sections[i].curve(0.5 * (sections[i].joins[1] + sections[i].joins[2])) for i in idx}
+    sign = {idx[0]: 1}
+    for a, b in zip(idx, idx[1:], strict=False):
+        flipped = np.linalg.norm(nose[b] - tail[a]) < np.linalg.norm(nose[b] - nose[a])
+        sign[b] = -sign[a] if flipped else sign[a]
+    majority = 1 if sum(sign.values()) >= 0 else -1
+    good = np.array([i for i in idx if sign[i] == majority])
+    for i in idx:
+        if sign[i] != majority:
+            j = int(good[np.argmin(np.abs(good - i))])
+            sections[i] = fit_section(ordered[i], height=float(heights[i]), exponent=exponent,
+                                      tol=tol, leading_edge_near=nose[j])
+
+
 def repair_blade(
     measurement: Measurement,
     *,
@@ -284,7 +311,15 @@ def repair_blade(
                                   exponent=exponent, tol=tol)
     timings["interpolate"] = time.perf_counter() - t0
 
-    features = [None if not defective[i] else point_features(ordered[i], gaps[i])
+    _consistent_leading_edges(sections, ordered, measurement.heights, exponent=exponent, tol=tol)
+    intact_ids = np.flatnonzero(~defective)
+
+    def nearest_nose(i):
+        k = intact_ids[np.argmin(np.abs(intact_ids - i))]
+        return sections[k].curve(0.0)
+
+    features = [None if not defective[i] else
+                point_features(ordered[i], gaps[i], leading_edge_near=nearest_nose(i))
                 for i in range(n)]
     results: dict[int, dict] = {}
     t_reg = t_def = 0.0
