@@ -207,3 +207,9 @@ def test_design_from_dense_sections_is_close_to_the_exact_design():
     assert fit < 1e-3 and at < fit + 1e-4
     # ... and between them the span-wise cubic on 5 mm spacing adds little (measured: nothing).
     assert between < at + 2e-4
+
+
+def test_deviation_needs_a_projectable_design(pair):
+    _, _, repaired, _ = pair
+    with pytest.raises(TypeError, match="read_surface"):
+        normal_deviation(repaired, object(), np.zeros((1, 3)))

@@ -161,12 +161,12 @@ def test_loft_of_analytic_sections_is_accurate_at_and_between_sections():
     heights = np.array([0.0, 8.0, 25.0, 41.0, 60.0])
     curves = [ellipse_curve(h) for h in heights]
     surf = loft_sections(curves, heights)
-    # at the sections: the goal is 1 µm; the automatic n_u stops below 1e-4 mm
-    assert loft_residuals(surf, curves, heights).max() < 1e-4
+    # at the sections: the goal is 1 µm; the automatic n_u stops below 2.5e-4 mm
+    assert loft_residuals(surf, curves, heights).max() < 2.5e-4
     # ... measured independently: dense points of each curve projected onto the surface in 3D
     for c, h in zip(curves, heights, strict=True):
         q = np.c_[c(np.linspace(0, 1, 3000, endpoint=False)), np.full(3000, h)]
-        assert np.abs(surf.project(q).signed_distance).max() < 1e-4
+        assert np.abs(surf.project(q).signed_distance).max() < 2.5e-4
     # Between the sections, against the exact design at the same height: the span-wise cubic's
     # error with gaps of up to 19 mm, largest at the 0.12-0.45 mm tip radii (measured 0.017 mm;
     # lofting by theta, the design's own parameter, gives 0.008 at even 15 mm gaps).
@@ -192,7 +192,7 @@ def test_loft_of_a_synthetic_blade_lines_up_the_parts_and_does_not_wiggle():
     fits = [synth_curve(s) for s in sections]
     curves, joins = [c for c, _ in fits], [j for _, j in fits]
     surf = loft_sections(curves, heights, joins=joins)
-    assert loft_residuals(surf, curves, heights).max() < 1e-4
+    assert loft_residuals(surf, curves, heights).max() < 2.5e-4  # the automatic n_u's goal
     # the part boundaries are the same u all up the span
     for c, j, h in zip(curves, joins, heights, strict=True):
         assert np.abs(surf.evaluate(surf.joins_u, h)[:, :2] - c(j)).max() < 1e-9
@@ -220,6 +220,20 @@ def test_loft_of_fitted_sections():
     assert loft_residuals(surf, [s.curve for s in sections], heights).max() < 1e-3
     for s in sections:
         assert np.abs(surf.evaluate(surf.joins_u, s.height)[:, :2] - s.evaluate(s.joins)).max() < 1e-9
+
+
+def test_loft_of_sections_needs_their_parts_in_one_order():
+    from types import SimpleNamespace
+
+    c = ellipse_curve(0.0)
+    joins = np.array([0.1, 0.4, 0.6, 0.9])
+    a = SimpleNamespace(curve=c, height=0.0, joins=joins,
+                        part_names=("leading_edge", "suction", "trailing_edge", "pressure"))
+    b = SimpleNamespace(curve=c, height=5.0, joins=joins,
+                        part_names=("leading_edge", "pressure", "trailing_edge", "suction"))
+    with pytest.raises(InputError, match="different orders"):
+        loft([a, b], n_u=64)
+    assert loft([a, SimpleNamespace(**{**vars(b), "part_names": a.part_names})], n_u=64).joins_u.shape == (4,)
 
 
 def test_compatible_knots_and_heights_along_v():

@@ -147,6 +147,12 @@ def normal_deviation(surface: BladeSurface, design, points3=None) -> np.ndarray:
     >>> bool(np.allclose(d, 0.01, atol=1e-6))
     True
     """
+    if not callable(getattr(design, "project", None)):
+        raise TypeError(
+            f"design must be a BladeSurface (or have a project method), got {type(design).__name__}"
+            ": read a STEP or IGES file with io.cad.read_surface, convert an OCC surface with "
+            "io.cad.from_occ"
+        )
     if points3 is None:
         points3, _ = sample_surface(surface)
     q = np.asarray(points3, dtype=np.float64)

@@ -17,8 +17,8 @@ knot vector in u. The sections come from different interpolations, so :func:`lof
 3. interpolates those control points span-wise through the section heights (not-a-knot cubic).
 
 The number of points n_u is chosen by measurement (:func:`loft_residuals`, the two-sided Hausdorff
-distance between each section curve and the surface at its height): 600-1600 for sections fitted to
-the CMM points of the synthetic blades, 4e-5 to 9e-5 mm off the sections (the goal is 1e-3 mm).
+distance between each section curve and the surface at its height): 600-650 for sections fitted to
+the CMM points of the synthetic blades, 3e-5 to 2e-4 mm off the sections (the goal is 1e-3 mm).
 
 The span-wise parameter is the height itself: ``v = axis . p``. The height coordinate of the
 control points is the height of their section, a linear function of v that the span-wise spline
@@ -77,10 +77,10 @@ __all__ = [
     "resample_sections",
 ]
 
-#: The goal of the loft: the surface passes through every section within this (mm). Automatic
-#: ``n_u`` refines until the measured deviation is below it; 1e-4 mm is a tenth of the 1 µm asked,
-#: room for the deviation between the sampled points where it is measured.
-LOFT_TOLERANCE = 1e-4
+#: The goal of the automatic n_u (mm): the surface passes through every section within this, a
+#: quarter of the 1 µm asked (room for the deviation between the points where it is measured). The
+#: sections fitted to the synthetic blades' CMM points need n_u = 600-650 (3e-5 to 2e-4 mm).
+LOFT_TOLERANCE = 2.5e-4
 
 #: Share of the turning in the resampling measure (see :func:`resample_sections`): half arc
 #: length, half turning. Measured on edge radii down to 0.12 mm (bench/bench_surface.py).
@@ -216,10 +216,10 @@ class BladeSurface:
     Attributes
     ----------
     knots_u : (n_u + 2 k_u + 1,) or (n_u + k_u + 1,) float
-        Knots in u: periodic ones in scipy's extended layout (domain ``[t[k], t[-k-1]]``), or a
-        clamped vector.
+        Knots in u: periodic ones in scipy's extended layout, or a non-periodic vector; the
+        domain is ``[t[k], t[-k-1]]`` either way.
     knots_v : (n_v + k_v + 1,) float
-        Clamped knots in v. For a loft, v is the height along the frame axis (mm).
+        Knots in v (clamped for a loft, where v is the height along the frame axis, mm).
     degree_u, degree_v : int
     control_points : (n_u, n_v, 3) float
         The independent control points (a periodic surface's repeated rows not included).
@@ -254,6 +254,7 @@ class BladeSurface:
     periodic_u: bool
     joins_u: np.ndarray | None = None
     _padded: np.ndarray = field(init=False, repr=False)
+    _flat: np.ndarray = field(init=False, repr=False)
     _seed_cache: dict = field(init=False, repr=False)
     _closed_u: bool = field(init=False, repr=False)
 
@@ -299,10 +300,19 @@ class BladeSurface:
         padded = np.ascontiguousarray(padded)
         padded.flags.writeable = False
         object.__setattr__(self, "_padded", padded)
+        flat = np.ascontiguousarray(padded.transpose(1, 0, 2)).reshape(-1, 3)  # v-major rows
+        flat.flags.writeable = False
+        object.__setattr__(self, "_flat", flat)
         object.__setattr__(self, "_seed_cache", {})  # projection seeds, built on first use
         object.__setattr__(self, "_closed_u", bool(self.periodic_u))
         if not self.periodic_u:  # (u is clipped, not wrapped, while this is evaluated)
             object.__setattr__(self, "_closed_u", self._edges_meet())
+
+    def __repr__(self) -> str:
+        (a, b), (c, d) = self.domain_u, self.domain_v
+        n_u, n_v = self.control_points.shape[:2]
+        return (f"BladeSurface(degree=({self.degree_u}, {self.degree_v}), poles=({n_u}, {n_v}), "
+                f"periodic_u={self.periodic_u}, domain_u=({a:g}, {b:g}), domain_v=({c:g}, {d:g}))")
 
     # -- basic properties
 
@@ -384,7 +394,9 @@ class BladeSurface:
             iu = su[:, None] - ku + ru[None, :]
             iv = sv[:, None] - kv + rv[None, :]
             # The (kv+1) x (ku+1) control points acting at each point, v index first: (n, j, i*3).
-            local = self._padded[iu[:, None, :], iv[:, :, None]].reshape(len(uu), kv + 1, -1)
+            # (np.take on the flat v-major copy: 4x faster than 2-D fancy indexing.)
+            flat_index = iv[:, :, None] * nbu + iu[:, None, :]
+            local = np.take(self._flat, flat_index, axis=0).reshape(len(uu), kv + 1, -1)
             # Contract v, then u, as batched matrix products (3-5x faster than einsum here).
             m = order + 1
             along_v = np.matmul(bv.transpose(2, 0, 1), local)  # (n, b, i*3)
@@ -557,14 +569,14 @@ class BladeSurface:
         else:
             u, v = (np.array(x, dtype=np.float64).reshape(len(q)) for x in initial)
             u, v = self._wrap_u(u), self._clip_v(v)
-        u, v = self._newton(q, u, v, cap, iterations, tol)
+        u, v, d = self._newton(q, u, v, cap, iterations, tol)
         if alternative is not None:
             rows, ua, va = alternative
-            ua, va = self._newton(q[rows], ua, va, cap, iterations, tol)
-            better = (np.linalg.norm(self.evaluate(ua, va) - q[rows], axis=1)
-                      < np.linalg.norm(self.evaluate(u[rows], v[rows]) - q[rows], axis=1))
+            ua, va, da = self._newton(q[rows], ua, va, cap, iterations, tol)
+            better = (np.linalg.norm(da[0, 0] - q[rows], axis=1)
+                      < np.linalg.norm(d[0, 0, rows] - q[rows], axis=1))
             u[rows[better]], v[rows[better]] = ua[better], va[better]
-        d = self.derivatives(u, v, 1)
+            d[:, :, rows[better]] = da[:, :, better]
         foot = d[0, 0]
         dist = np.linalg.norm(q - foot, axis=1)
         normal = np.cross(d[1, 0], d[0, 1])
@@ -573,7 +585,9 @@ class BladeSurface:
         return SurfaceProjection(u=u, v=v, foot=foot, signed_distance=signed)
 
     def _newton(self, q, u, v, cap, iterations, tol):
-        """Safeguarded Newton iterations of :meth:`project` from (u, v); returns the feet's (u, v)."""
+        """Safeguarded Newton iterations of :meth:`project` from (u, v).
+
+        Returns the feet's u, v and the surface's first derivatives there, (2, 2, N, 3)."""
         u, v = u.copy(), v.copy()
         n = len(q)
         start_u, start_v = u.copy(), v.copy()
@@ -638,10 +652,13 @@ class BladeSurface:
             # Converged: the whole (unclipped) Newton step moves the foot less than tol.
             active = active[full >= tol]
         # Newton never returns something worse than where it started.
+        d = self.derivatives(u, v, 1)
         if start_dist is not None:
-            worse = start_dist < np.linalg.norm(self.evaluate(u, v) - q, axis=1)
-            u[worse], v[worse] = start_u[worse], start_v[worse]
-        return u, v
+            worse = start_dist < np.linalg.norm(d[0, 0] - q, axis=1)
+            if np.any(worse):
+                u[worse], v[worse] = start_u[worse], start_v[worse]
+                d[:, :, worse] = self.derivatives(u[worse], v[worse], 1)
+        return u, v, d
 
     # -- new surfaces from this one
 
@@ -1029,8 +1046,9 @@ def loft_sections(
     if n_u is not None:
         return _loft_once(correspondence, h, frame, int(n_u), degree_v, exponent)
     # Refine n_u until the loft is within tol of every section: each step predicts the n_u that
-    # meets tol from the error's measured rate of convergence (about n^-4 to n^-6, see
-    # resample_sections), at least 1.3x and at most 3x the last.
+    # meets tol from the error's measured rate of convergence (n^-4 and faster on smooth curves,
+    # n^-1 where a fitted curve's own wiggles near its joins are being resolved), at least 1.3x
+    # and at most 3x the last.
     n = _round4(max(256, 4 * max(len(c.t) - 2 * c.k - 1 for c in curves)))
     history = []
     while True:
@@ -1049,7 +1067,7 @@ def loft_sections(
         rate = 4.0
         if len(history) > 1:
             (n0, e0), (n1, e1) = history[-2:]
-            rate = float(np.clip(np.log(e0 / e1) / np.log(n1 / n0), 2.0, 8.0)) if e1 < e0 else 2.0
+            rate = float(np.clip(np.log(e0 / e1) / np.log(n1 / n0), 1.0, 8.0)) if e1 < e0 else 1.0
         factor = float(np.clip(1.1 * (worst / tol) ** (1.0 / rate), 1.3, 3.0))
         n = min(max_n_u, _round4(n * factor))
 

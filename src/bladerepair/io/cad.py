@@ -564,8 +564,10 @@ def triangulate(
 
     The side is a (v, u) grid whose spacing follows the normal curvatures (a chord of parameter
     length h deviates by about ``|S'' . n| h^2 / 8``), each quad split along its better diagonal.
-    The deviation is then *measured* (edge midpoints and centroids projected onto the surface) and
-    the grid refined until it is within the tolerance. Closed round u, the seam vertices are
+    The deviation is then *measured* at every triangle's centroid and edge midpoints (their offset
+    along the surface normal at the mean of their vertices' parameters, second-order exact for
+    points this close; the 2000 largest by closest-point projection) and the grid refined until it
+    is within the tolerance. Closed round u, the seam vertices are
     shared; with ``caps`` the two end loops are closed by ear clipping (planar for a loft, whose
     ends are plane sections), and the mesh is watertight: every edge is shared by exactly two
     triangles with opposite directions.
@@ -607,6 +609,8 @@ def triangulate(
         bottom = _cap(vertices[:n_u], 0, -axis)
         top = _cap(vertices[-n_u:], len(vertices) - n_u, axis)
         tris = np.concatenate([tris, bottom, top])
+    vertices.flags.writeable = False
+    tris.flags.writeable = False
     return Triangulation(vertices, tris, error, closed, (len(v), len(u)))
 
 
