@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).parent
-BENCHES = ("bench_repair.py", "bench_deformation.py", "bench_surface.py")
+BENCHES = ("bench_repair.py", "bench_deformation.py", "bench_surface.py", "bench_projection.py")
 
 
 def main() -> int:
