@@ -1,19 +1,34 @@
-"""Benchmark of the deformation modes: which one fills a defect gap closest to the design?
+"""Benchmark of the defect repair in the realistic pipeline: simulate -> read -> repair_blade.
 
-For each synthetic preset and height step dh, the reference is the intact section at h1, measured
-by the simulated CMM and interpolated (closed quintic); the target is the exact section at
-h2 = h1 + dh, measured with the same plan (the paper's density criterion, l / l0 = 3.5: 21 points
-on the defective side, 1 µm noise) minus the points in a gap of width l0 at the middle of the
-suction or pressure side. The reference is registered to the target's points (coarse from the
-exact O1, O2 of both sections, then precise) and deformed through them by every mode. Reported,
-in micrometres: the largest distance of the exact target from the repaired curve inside the gap
-(``gap``) and outside it (``outside``), the largest residual at the measured points after
-re-projection (``resid``), the sweeps (paper mode), the time, and ``floor``, the error of the
-same plan interpolated without a gap (what no deformation can beat outside the gap).
+Every case is a synthetic blade (``bladerepair.synth`` presets) measured by the simulated CMM with
+the paper's density criterion (``--density``: the part carrying the defect gets m = m_min + 0.15
+(m_max - m_min) points, the other parts the same spacing, so the counts change by 1-2 from section
+to section with the part lengths), written to a measurement file, read back and repaired by
+:func:`bladerepair.repair.repair_blade`: intact sections fitted from their noisy points, defective
+ones registered and deformed in chains from the intact sections below and above, each repaired
+section the reference of the next, finished per ``prior``. Reported per case, in micrometres, the
+largest distance of the exact design from the repaired curves:
 
-Run: ``.venv/bin/python bench/bench_deformation.py [--quick]``; writes
-``bench/results/deformation.json`` and prints the table and, per mode, the median and worst gap
-error over all cases.
+``gap``
+    over the damaged stretch (``Defect.mask`` on the design), worst section of the band;
+``outside``
+    over the rest of the defective sections (the interpolation limit of the measured points);
+``resid``
+    the largest distance of a measured point from its repaired curve (the requirement: 0.1 µm);
+``up`` / ``down``
+    ``gap`` of the two chains alone (the paper's method, one neighbour each), worst section.
+
+Variants (``--variants``): ``loft`` (default ``prior="loft"``: gaps filled from the loft through the
+intact sections either side, then interpolated), ``chains`` (``prior="chains"``: the chains
+blended by height and deformed). The case set: three presets x three defect sides (suction,
+pressure, leading edge) at 3, 5 and 10 mm spacing with 3 defective sections and 1 µm noise, and at
+5 mm with 1 or 6 defective sections and with 0 or 5 µm noise. The band sits in the middle of the
+span, with two intact sections on each side where the span allows (``sides`` column: ``2+2``,
+``1+1``, or ``1+0`` for a band at the tip or root).
+
+Run: ``.venv/bin/python bench/bench_deformation.py [--quick] [--variants loft,chains]``; writes
+``bench/results/deformation.json`` and prints the table and, per variant, the median and worst
+gap error (all cases, and the cases with two intact sections each side).
 """
 
 from __future__ import annotations
@@ -22,106 +37,128 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from bladerepair import bspline
-from bladerepair.deformation import Correspondence, DeformMode, Gamma, deform
 from bladerepair.errors import BladeRepairError
-from bladerepair.registration import register
-from bladerepair.synth import Defect, measure, preset
-from bladerepair.tolerances import Tolerances
+from bladerepair.io.measurement import read_measurements
+from bladerepair.repair import repair_blade
+from bladerepair.section import find_gaps, fit_section, order_points
+from bladerepair.synth import Defect, preset, simulate_to_files
 
-#: The variants measured: label -> keyword arguments of ``deform``.
-VARIANTS: dict[str, dict] = {
-    "paper basis": dict(mode=DeformMode.PAPER, gamma=Gamma.BASIS),
-    "paper basis reproj": dict(mode=DeformMode.PAPER, gamma=Gamma.BASIS, reproject=True),
-    "paper basis 3 sweeps": dict(mode=DeformMode.PAPER, gamma=Gamma.BASIS, max_sweeps=3),
-    "paper hat": dict(mode=DeformMode.PAPER, gamma=Gamma.HAT),
-    "paper gaussian": dict(mode=DeformMode.PAPER, gamma=Gamma.GAUSSIAN),
-    "least-norm": dict(mode=DeformMode.LEAST_NORM),
-    "smooth r2": dict(mode=DeformMode.SMOOTH, energy_order=2),
-    "smooth r3": dict(mode=DeformMode.SMOOTH, energy_order=3),
-    "smooth r2 closest": dict(mode=DeformMode.SMOOTH, correspondence=Correspondence.CLOSEST),
-    "least-norm closest": dict(mode=DeformMode.LEAST_NORM, correspondence=Correspondence.CLOSEST),
+#: Defect width per preset and side (mm): the paper's l / l0 = 3.5 on a side; a leading-edge
+#: erosion about twice the edge arc.
+WIDTH = {
+    ("compressor", "suction"): 9.0, ("compressor", "pressure"): 9.0,
+    ("compressor", "leading_edge"): 3.0,
+    ("turbine", "suction"): 15.0, ("turbine", "pressure"): 12.0, ("turbine", "leading_edge"): 6.0,
+    ("fan", "suction"): 18.0, ("fan", "pressure"): 18.0, ("fan", "leading_edge"): 6.0,
 }
-QUICK = ("paper basis", "least-norm", "smooth r2", "smooth r3", "smooth r2 closest")
+PRESETS = ("compressor", "turbine", "fan")
+SIDES = ("suction", "pressure", "leading_edge")
+MAX_SECTIONS = 14
 
 
-class _Features:
-    """Duck-typed features for the coarse registration: the exact edge centres."""
+def case_set(quick: bool) -> list[dict]:
+    """The cases: (preset, side, spacing dh, defective sections, noise)."""
+    out = []
+    steps = (5.0,) if quick else (3.0, 5.0, 10.0)
+    for dh in steps:
+        for name in PRESETS:
+            for side in SIDES:
+                out.append(dict(preset=name, side=side, dh=dh, n_defective=3, noise=0.001))
+    if not quick:
+        for n_def, noise in ((1, 0.001), (6, 0.001), (3, 0.0), (3, 0.005)):
+            for name in PRESETS:
+                for side in SIDES:
+                    out.append(dict(preset=name, side=side, dh=5.0, n_defective=n_def, noise=noise))
+    return out
 
-    def __init__(self, f):
-        self.le_center = f.le_center
-        self.te_center = f.te_center
-        self.chord_direction = f.chord_direction
-        self.max_thickness_direction = None
-        self.centroid = None
 
-
-def _case(name: str, dh: float, side: str, seed: int, labels) -> dict:
-    blade = preset(name)
+def _heights(blade, dh: float, n_def: int) -> tuple[np.ndarray, tuple[int, int]]:
+    """Section heights dh apart round the middle of the span, and the defective ids (1-based)."""
     lo, hi = blade.span
-    h1 = lo + 0.4 * (hi - lo)
-    h2 = h1 + dh
-    section2 = blade.section(h2)
-    width = section2.part_length(side) / 3.5
-    defect = Defect(side, 0.5, width, heights=(h2, h2))
-    m = measure(blade, [h1, h2], points_per_part="density", defect=defect, rng=seed)
-    ref_rows, tgt_rows = m.rows(1), m.rows(2)
-    ref_pts = m.points[ref_rows, :2][np.argsort(m.s[ref_rows])]
-    q = m.points[tgt_rows, :2]
-    reference = bspline.interpolate_closed(ref_pts)
-    # the floor: the target's plan, all points, no noise
-    full = measure(blade, [h2], points_per_part=m.plans[1].counts, noise=0.0)
-    floor_curve = bspline.interpolate_closed(full.points[np.argsort(full.s), :2])
+    n = min(int(math.floor(0.9 * (hi - lo) / dh)) + 1, max(MAX_SECTIONS, n_def + 4))
+    heights = 0.5 * (lo + hi) + dh * (np.arange(n) - (n - 1) / 2)
+    first = max(1, (n - n_def) // 2 + 1)
+    return heights, (first, min(n, first + n_def - 1))
 
-    s = np.arange(20000) / 20000
-    exact = section2.point2d(s)
-    in_gap = defect.mask(section2, s)
-    floor = bspline.project_points(floor_curve, exact).distance
 
-    f1, f2 = m.sections[0].features(), section2.features()
-    reg = register(reference, _Features(f1), q, _Features(f2), tol=Tolerances())
-    moved = reg.apply_curve(reference)
-    base = bspline.project_points(moved, exact).distance
-    row = dict(
-        preset=name, dh=dh, side=side, seed=seed, n_points=int(len(q)),
-        n_control=int(bspline.n_control_points(reference)), gap_width=float(width),
-        n_gap=int(m.plans[1].n_removed), registration_rms_um=1e3 * reg.rms,
-        registration_iterations=reg.iterations,
-        floor_um=1e3 * float(floor.max()), registered_gap_um=1e3 * float(base[in_gap].max()),
-        modes={},
-    )
-    for label in labels:
-        kwargs = VARIANTS[label]
+def _errors(blade, defect, height, curve, points) -> tuple[float, float, float]:
+    """(gap, outside, residual) in µm of one repaired section against the exact design."""
+    section = blade.section(height)
+    s = np.arange(8000) / 8000
+    dist = bspline.project_points(curve, section.point2d(s)).distance
+    in_gap = defect.mask(section, s)
+    resid = bspline.project_points(curve, points).distance.max()
+    return 1e3 * float(dist[in_gap].max()), 1e3 * float(dist[~in_gap].max()), 1e3 * float(resid)
+
+
+def _chain_gaps(m, blade, defect) -> dict:
+    """The paper's chains alone (no blend): worst gap error of the up and the down chain."""
+    from bladerepair.features import point_features
+    from bladerepair.repair import _chain
+    from bladerepair.tolerances import Tolerances
+
+    uv = [m.frame.to_plane(p)[0] for p in m.points]
+    ordered = [u[order_points(u)] for u in uv]
+    gaps = [tuple(find_gaps(o)) for o in ordered]
+    band = [i for i, s in enumerate(m.status) if s == "defective"]
+    out = {}
+    for label, ref, idx in (("up", band[0] - 1, band), ("down", band[-1] + 1, band[::-1])):
+        if not 0 <= ref < len(ordered):
+            out[label] = None
+            continue
+        try:
+            start = fit_section(ordered[ref], height=float(m.heights[ref]))
+            res = _chain(start, [ordered[b] for b in idx],
+                         [point_features(ordered[b], gaps[b]) for b in idx],
+                         mode="smooth", tol=Tolerances())
+            out[label] = max(_errors(blade, defect, float(m.heights[b]), sec.curve, ordered[b])[0]
+                             for b, (sec, _, _) in zip(idx, res, strict=True))
+        except (BladeRepairError, np.linalg.LinAlgError) as exc:
+            out[label] = None
+            out[f"{label}_error"] = str(exc)[:120]
+    return out
+
+
+def run_case(spec: dict, variants, *, chains: bool) -> dict:
+    blade = preset(spec["preset"])
+    heights, ids = _heights(blade, spec["dh"], spec["n_defective"])
+    defect = Defect(spec["side"], 0.5, WIDTH[(spec["preset"], spec["side"])], sections=ids)
+    row = dict(spec, sections=len(heights), defective=list(ids), results={})
+    below = ids[0] - 1
+    above = len(heights) - ids[1]
+    row["sides"] = f"{min(below, 2)}+{min(above, 2)}" if below and above else "1+0"
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "m.csv"
+        simulate_to_files(path, blade=blade, heights=heights, defect=defect,
+                          points_per_part="density", noise=spec["noise"], seed=1)
+        m = read_measurements(path)
+    for variant in variants:
         t0 = time.perf_counter()
         try:
-            out = deform(moved, q, check=False, **kwargs)
-            err = bspline.project_points(out.curve, exact).distance
-            ok = bool(out.max_residual < Tolerances().deformation)
-            result = dict(
-                gap_um=1e3 * float(err[in_gap].max()),
-                outside_um=1e3 * float(err[~in_gap].max()),
-                resid_um=1e3 * out.max_residual,
-                iterations=out.iterations,
-                ok=ok,
-                knots_kept=bool(np.array_equal(out.curve.t, reference.t)),
-            )
-        except (BladeRepairError, np.linalg.LinAlgError, FloatingPointError) as exc:
-            result = dict(gap_um=math.inf, outside_um=math.inf, resid_um=math.inf,
-                          iterations=0, ok=False, error=str(exc)[:120])
-        result["seconds"] = time.perf_counter() - t0
-        for key in ("gap_um", "outside_um", "resid_um"):
-            if not math.isfinite(result[key]):
-                result[key] = None  # JSON has no inf
-        row["modes"][label] = result
+            res = repair_blade(m, prior=variant)
+            errs = [_errors(blade, defect, s.height, s.section.curve, s.measured)
+                    for s in res.sections if s.status == "repaired"]
+            row["results"][variant] = dict(
+                gap_um=max(e[0] for e in errs), outside_um=max(e[1] for e in errs),
+                resid_um=max(e[2] for e in errs), per_section_gap_um=[e[0] for e in errs])
+        except (BladeRepairError, np.linalg.LinAlgError) as exc:
+            row["results"][variant] = dict(gap_um=None, outside_um=None, resid_um=None,
+                                           error=str(exc)[:160])
+        row["results"][variant]["seconds"] = time.perf_counter() - t0
+    if chains:
+        row["chains"] = _chain_gaps(m, blade, defect)
     return row
 
 
-def _fmt(x, width=8) -> str:
+def _fmt(x, width=7) -> str:
     if x is None:
         return f"{'fail':>{width}}"
     return f"{x:{width}.1f}" if x < 1e5 else f"{x:{width}.1e}"
@@ -129,42 +166,47 @@ def _fmt(x, width=8) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer cases and modes")
+    parser.add_argument("--quick", action="store_true", help="5 mm spacing only, 9 cases")
+    parser.add_argument("--variants", default="loft,chains")
+    parser.add_argument("--no-chains", action="store_true", help="skip the single-chain columns")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "deformation.json"))
     args = parser.parse_args(argv)
-    np.seterr(all="ignore")  # the diverging paper laws overflow on purpose
-    labels = QUICK if args.quick else tuple(VARIANTS)
-    steps = (5.0,) if args.quick else (3.0, 5.0, 10.0)
-    sides = ("suction",) if args.quick else ("suction", "pressure")
+    warnings.simplefilter("ignore")
+    variants = tuple(args.variants.split(","))
     rows = []
-    for name in ("compressor", "turbine", "fan"):
-        for dh in steps:
-            for side in sides:
-                rows.append(_case(name, dh, side, seed=1, labels=labels))
-                r = rows[-1]
-                print(f"# {name} dh={dh:g} {side}: N={r['n_points']} n_c={r['n_control']} "
-                      f"gap={r['gap_width']:.2f} mm ({r['n_gap']} points) floor={r['floor_um']:.1f} "
-                      f"registered-only gap={r['registered_gap_um']:.1f} µm", file=sys.stderr)
-
-    head = f"{'preset':10s} {'dh':>4s} {'side':8s} {'mode':22s} {'gap':>8s} {'outside':>8s} {'resid':>8s} {'iter':>5s} {'ms':>7s}"
+    head = (f"{'preset':10s} {'side':12s} {'dh':>4s} {'n':>2s} {'noise':>5s} {'sides':5s} "
+            + " ".join(f"{v + ' gap':>11s} {'outside':>7s} {'resid':>7s}" for v in variants)
+            + ("" if args.no_chains else f" {'up':>7s} {'down':>7s}"))
     print(head)
     print("-" * len(head))
-    for r in rows:
-        for label, res in r["modes"].items():
-            print(f"{r['preset']:10s} {r['dh']:4g} {r['side']:8s} {label:22s} {_fmt(res['gap_um'])} "
-                  f"{_fmt(res['outside_um'])} {_fmt(res['resid_um'])} {res['iterations']:5d} "
-                  f"{1e3 * res['seconds']:7.1f}")
+    for spec in case_set(args.quick):
+        r = run_case(spec, variants, chains=not args.no_chains)
+        rows.append(r)
+        line = (f"{r['preset']:10s} {r['side']:12s} {r['dh']:4g} {r['n_defective']:2d} "
+                f"{1e3 * r['noise']:5.1f} {r['sides']:5s} ")
+        for v in variants:
+            res = r["results"][v]
+            line += f" {_fmt(res['gap_um'], 10)} {_fmt(res['outside_um'])} "
+            line += f"{res['resid_um']:7.1g}" if res["resid_um"] is not None else f"{'-':>7s}"
+        if not args.no_chains:
+            line += f" {_fmt(r['chains']['up'])} {_fmt(r['chains']['down'])}"
+        print(line, flush=True)
     print()
-    print(f"{'mode':22s} {'median gap':>11s} {'worst gap':>10s} {'met tol':>8s}   (µm, over {len(rows)} cases)")
     summary = {}
-    for label in labels:
-        gaps = [r["modes"][label]["gap_um"] for r in rows]
-        met = sum(r["modes"][label]["ok"] for r in rows)
-        finite = [g for g in gaps if g is not None]
-        med = float(np.median(finite)) if finite else None
-        worst = max(finite) if len(finite) == len(gaps) else None
-        summary[label] = dict(median_gap_um=med, worst_gap_um=worst, met_tolerance=met, cases=len(rows))
-        print(f"{label:22s} {_fmt(med, 11)} {_fmt(worst, 10)} {met:4d}/{len(rows)}")
+    for v in variants:
+        for label, sel in (("all", rows), ("2+2", [r for r in rows if r["sides"] == "2+2"])):
+            gaps = [r["results"][v]["gap_um"] for r in sel]
+            finite = [g for g in gaps if g is not None]
+            summary[f"{v} {label}"] = dict(
+                cases=len(sel), failed=len(gaps) - len(finite),
+                median_gap_um=float(np.median(finite)) if finite else None,
+                worst_gap_um=max(finite) if finite else None,
+                worst_resid_um=max((r["results"][v]["resid_um"] or 0.0) for r in sel) if sel else None)
+    print(f"{'variant':16s} {'cases':>5s} {'failed':>6s} {'median gap':>11s} {'worst gap':>10s} "
+          f"{'worst resid':>11s}   (µm)")
+    for key, s in summary.items():
+        print(f"{key:16s} {s['cases']:5d} {s['failed']:6d} {_fmt(s['median_gap_um'], 11)} "
+              f"{_fmt(s['worst_gap_um'], 10)} {s['worst_resid_um']:11.2g}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(dict(cases=rows, summary=summary), indent=1))
@@ -173,4 +215,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -99,8 +99,10 @@ __all__ = [
     "Gamma",
     "deform",
     "energy_matrix",
+    "crowded_knots",
     "foot_parameters",
     "gamma_weights",
+    "insert_knots",
 ]
 
 
@@ -162,8 +164,14 @@ _DIVERGED = 1e3
 
 #: Stiffness schedule of the non-rigid fit behind the default correspondence (relative weights of
 #: the displacement's bending energy against the point-to-line data term), two steps each.
-_STIFFNESS = 10.0 ** np.arange(2.0, -7.0, -1.0)
+_STIFFNESS = 10.0 ** np.arange(2.0, -5.0, -1.0)
 _STIFFNESS_STEPS = 2
+
+#: Tangential (soft) weight of the constrained refinement, relative to the displacement energy.
+_TANGENTIAL = 1.0
+#: Refinement steps at most, and the residual (relative to the tolerance) at which it stops.
+_REFINE_ITERATIONS = 12
+_REFINE_TARGET = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -295,7 +303,7 @@ def energy_matrix(curve: BSpline, order: int = 2, *, uniform: bool = True) -> np
 # --- correspondence -----------------------------------------------------------------------------
 
 
-def _nonrigid_fit(curve: BSpline, q: np.ndarray) -> BSpline:
+def _nonrigid_fit(curve: BSpline, q: np.ndarray, *, energy_order: int = 2) -> BSpline:
     """The reference deformed smoothly towards the points by non-rigid ICP with falling stiffness.
 
     Each step projects the points onto the current curve and solves, for the control points c,
@@ -309,7 +317,7 @@ def _nonrigid_fit(curve: BSpline, q: np.ndarray) -> BSpline:
     """
     c0 = np.array(control_points(curve), dtype=np.float64)
     n_c = len(c0)
-    k_mat = energy_matrix(curve, 2)
+    k_mat = energy_matrix(curve, energy_order)
     k_mat = np.kron(np.eye(2), k_mat / np.mean(np.diag(k_mat)))
     delta = np.zeros_like(c0)
     for lam in _STIFFNESS:
@@ -374,6 +382,115 @@ def foot_parameters(
     return project_points(_nonrigid_fit(curve, q), q).u
 
 
+def _unit_frames(curve: BSpline, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(tangents, outward normals) (N, 2), unit, of a CCW curve at u."""
+    t = curve(u, 1)
+    t = t / np.linalg.norm(t, axis=1, keepdims=True)
+    return t, np.c_[t[:, 1], -t[:, 0]]
+
+
+def _refine_normal(curve, q, c0, start, weight, tol, max_iter=_REFINE_ITERATIONS):
+    """Control points through every point: min (c - c0)^T W (c - c0) s.t. the points on the curve.
+
+    Each step takes the closest points u_i of q_i on the current curve (from ``start``), with unit
+    tangent t_i and normal n_i there, and solves the KKT system of
+
+        min  Delta^T W Delta + w sum_i (t_i . (p(u_i) - q_i))^2
+        s.t. n_i . (p(u_i) - q_i) = 0,                 p = curve with c0 + Delta,
+
+    W the displacement weight of both coordinates (kron(I2, W)), w = _TANGENTIAL (relative).
+    Only the normal offset is a constraint; the tangential one -- how far along the curve the point
+    is met, a reparameterisation -- is a soft term that only damps the sliding from step to step.
+    At a fixed point the feet are closest points, so t_i . (p(u_i) - q_i) = 0, the soft term and
+    its gradient vanish, and Delta solves min Delta^T W Delta under the normal constraints alone,
+    whatever w: w sets the speed (w = 1: 1-3 steps; w = 1e-3: 15 steps, still 3e-5 µm off), not
+    the result. Returns (control points, steps).
+    """
+    n_c = len(c0)
+    big = np.kron(np.eye(2), weight)
+    big = big / float(np.mean(np.diag(big))) + _RIDGE * np.eye(2 * n_c)
+    best = (np.inf, start, 0)
+    c = np.array(start, dtype=np.float64)
+    m = len(q)
+    for step in range(max_iter + 1):
+        current = with_control_points(curve, c)
+        proj = project_points(current, q)
+        resid = float(proj.distance.max())
+        if resid < best[0]:
+            best = (resid, c, step)
+        if resid < _REFINE_TARGET * tol or step == max_iter or (step > best[2] + 2):
+            break
+        t, n = _unit_frames(current, proj.u)
+        b_mat = basis_matrix(curve, proj.u)
+        a_n = np.concatenate([b_mat * n[:, :1], b_mat * n[:, 1:]], axis=1)
+        a_t = np.concatenate([b_mat * t[:, :1], b_mat * t[:, 1:]], axis=1)
+        r0 = q - b_mat @ c0
+        ata = a_t.T @ a_t
+        w = _TANGENTIAL / float(np.mean(np.diag(ata)))
+        kkt = np.block([[big + w * ata, a_n.T], [a_n, np.zeros((m, m))]])
+        rhs = np.concatenate([w * a_t.T @ np.einsum("ij,ij->i", t, r0), np.einsum("ij,ij->i", n, r0)])
+        try:
+            sol = np.linalg.solve(kkt, rhs)
+        except np.linalg.LinAlgError:
+            sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+        dv = sol[: 2 * n_c]
+        if not np.all(np.isfinite(dv)):
+            break
+        c = c0 + np.c_[dv[:n_c], dv[n_c:]]
+    return best[1], max(best[2], 1)
+
+
+# --- refining the reference where the points crowd it ---------------------------------------------
+
+
+def crowded_knots(curve: BSpline, points2, *, u=None, max_per_span: int = 1) -> np.ndarray:
+    """Knots to insert so that no knot span of ``curve`` holds more than ``max_per_span`` feet.
+
+    Parameters
+    ----------
+    curve : BSpline
+        The registered reference (closed).
+    points2 : (N, 2) float
+        Measured points.
+    u : (N,) float, optional
+        Their feet on ``curve``; default :func:`foot_parameters` (non-rigid).
+    max_per_span : int
+        A span with more feet gets a knot half-way between each pair of consecutive feet in it
+        beyond that count (evenly chosen), so that every new span holds at most this many.
+
+    Returns
+    -------
+    (M,) float
+        The new knots, sorted, in the domain, each strictly inside a span and apart from its
+        ends by at least 1e-6 of the span (a foot on a knot needs none).
+    """
+    q = _as_points2(points2, "points2")
+    feet = foot_parameters(curve, q) if u is None else np.asarray(u, dtype=np.float64)
+    t, k = curve.t, curve.k
+    a, b = float(t[k]), float(t[-k - 1])
+    knots = np.unique(t[(t >= a) & (t <= b)])
+    feet = np.sort(a + np.mod(feet - a, b - a))
+    span = np.clip(np.searchsorted(knots, feet, side="right") - 1, 0, len(knots) - 2)
+    new = []
+    for j in np.flatnonzero(np.bincount(span, minlength=len(knots) - 1) > max_per_span):
+        f = feet[span == j]
+        mids = (f[1:] + f[:-1]) / 2
+        # keep every max_per_span-th midpoint: groups of at most max_per_span feet
+        mids = mids[max_per_span - 1 :: max_per_span]
+        lo, hi = knots[j], knots[j + 1]
+        margin = 1e-6 * (hi - lo)
+        new.extend(m for m in mids if lo + margin < m < hi - margin)
+    return np.array(sorted(new))
+
+
+def insert_knots(curve: BSpline, knots) -> BSpline:
+    """The same curve with the given simple knots inserted (Boehm; the curve is unchanged)."""
+    out = curve
+    for x in np.atleast_1d(np.asarray(knots, dtype=np.float64)):
+        out = out.insert_knot(float(x))
+    return out
+
+
 # --- diagnosis of infeasible constraint sets ----------------------------------------------------
 
 
@@ -432,21 +549,6 @@ def _diagnosis(curve: BSpline, u: np.ndarray) -> str:
 def _solve_least_norm(b_mat: np.ndarray, v: np.ndarray) -> np.ndarray:
     sol, *_ = np.linalg.lstsq(b_mat, v, rcond=None)
     return sol
-
-
-def _solve_smooth(b_mat: np.ndarray, v: np.ndarray, k_mat: np.ndarray) -> np.ndarray:
-    """min Delta c^T K Delta c (+ ridge) s.t. B Delta c = V, by the KKT system."""
-    n_c = k_mat.shape[0]
-    n = b_mat.shape[0]
-    scale = float(np.mean(np.diag(k_mat)))  # the objective's scale does not change its minimiser
-    h = k_mat / scale + _RIDGE * np.eye(n_c)
-    kkt = np.block([[h, b_mat.T], [b_mat, np.zeros((n, n))]])
-    rhs = np.vstack([np.zeros((n_c, v.shape[1])), v])
-    try:
-        sol = np.linalg.solve(kkt, rhs)
-    except np.linalg.LinAlgError:
-        sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=None)
-    return sol[:n_c]
 
 
 def _solve_penalised(b_mat: np.ndarray, v: np.ndarray, weight: np.ndarray) -> np.ndarray:
@@ -560,24 +662,27 @@ def deform(
     if curve.c.ndim != 2 or curve.c.shape[1] != 2:
         raise InputError(f"curve must be a 2D curve, its coefficients have shape {curve.c.shape}")
     c0 = np.array(control_points(curve), dtype=np.float64)
-    u = foot_parameters(curve, q, correspondence=correspondence)
-    b_mat = basis_matrix(curve, u)
-    v = q - b_mat @ c0
+    correspondence = Correspondence(correspondence)
     iterations = 1
-    if mode is not DeformMode.PAPER:
-        weight = np.eye(len(c0)) if mode is DeformMode.LEAST_NORM else energy_matrix(curve, energy_order)
-        if mode is DeformMode.LEAST_NORM:
-            delta = _solve_least_norm(b_mat, v)
+    if mode is DeformMode.SMOOTH:
+        if correspondence is Correspondence.NONRIGID and len(q) >= 3:
+            start = control_points(_nonrigid_fit(curve, q, energy_order=energy_order))
         else:
-            delta = _solve_smooth(b_mat, v, weight)
+            start = c0
+        c, iterations = _refine_normal(curve, q, c0, start, energy_matrix(curve, energy_order),
+                                       tol.deformation)
+        delta = c - c0
+    elif mode is DeformMode.LEAST_NORM:
+        u = foot_parameters(curve, q, correspondence=correspondence)
+        b_mat = basis_matrix(curve, u)
+        v = q - b_mat @ c0
+        delta = _solve_least_norm(b_mat, v)
         if not _sane(delta, v) or _residual(curve, c0 + delta, q) >= tol.deformation:
-            # More points than the reference's knots can meet exactly (a denser plan than the
-            # reference's): the exact solve oscillates wildly; the penalised one stays at the
-            # least-squares floor, and the check below reports it.
-            fallback = _solve_penalised(b_mat, v, weight)
+            fallback = _solve_penalised(b_mat, v, np.eye(len(c0)))
             if _residual(curve, c0 + fallback, q) < _residual(curve, c0 + delta, q) or not _sane(delta, v):
                 delta = fallback
     else:
+        u = foot_parameters(curve, q, correspondence=correspondence)
         sweeps = _PAPER_SWEEPS_PER_ITER * tol.deformation_max_iter if max_sweeps is None else max_sweeps
         c, iterations, ok = _paper_sweeps(curve, c0, q, u, gamma, tol.deformation, sweeps, reproject)
         delta = c - c0
@@ -593,7 +698,8 @@ def deform(
     if check and not residual < tol.deformation:
         raise FitError(
             f"{mode.value} deformation leaves a residual of {residual:.3g} mm "
-            f"(> {tol.deformation:g} mm): " + _diagnosis(curve, u)
+            f"(> {tol.deformation:g} mm): "
+            + _diagnosis(curve, project_points(with_control_points(curve, c0 + delta), q).u)
         )
     return Deformation(
         curve=new_curve,

@@ -19,11 +19,12 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.interpolate import BSpline
 
 from bladerepair import bspline
-from bladerepair.deformation import DEFAULT_MODE, DeformMode, deform
+from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
-from bladerepair.errors import InputError, RegistrationError
+from bladerepair.errors import BladeRepairError, InputError, RegistrationError
 from bladerepair.features import point_features, section_features
 from bladerepair.io.measurement import Measurement
 from bladerepair.registration import register
@@ -193,18 +194,108 @@ def _refit_to_knots(target, curve_b) -> np.ndarray:
 
 
 def _chain(references: Section, band_points, band_features, *, mode, tol):
-    """Repair a run of defective sections, each repaired one the reference for the next."""
+    """Repair a run of defective sections, each repaired one the reference for the next.
+
+    Before each deformation the reference gets a knot half-way between every two measured points
+    that fall in one of its knot spans (``deformation.crowded_knots``; knot insertion leaves the
+    curve unchanged): a section measured more densely somewhere than its reference (the plan's
+    counts change with the part lengths, and a repaired reference keeps the knots of the intact
+    section it came from) is otherwise more constraints than control points there -- a FitError
+    on the fan preset, a nearly singular solve elsewhere. The section keeps its joins and parts
+    (the old knots are all kept).
+    """
     out = []
     ref = references
     ref_feat = section_features(ref)
     for pts, feat in zip(band_points, band_features, strict=True):
         reg = register(ref.curve, ref_feat, pts, feat, tol=tol)
         moved = reg.apply_curve(ref.curve)
+        new_knots = crowded_knots(moved, pts)
+        if len(new_knots):
+            ref = Section(insert_knots(ref.curve, new_knots), ref.joins, ref.part_names,
+                          ref.height, ref.points, ref.u, ref.join_index)
+            moved = reg.apply_curve(ref.curve)
         result = deform(moved, pts, mode=mode, tol=tol)
         ref = ref.with_curve(result.curve, points=pts)
         ref_feat = section_features(ref)
         out.append((ref, reg, result))
     return out
+
+
+#: Fill points per measured spacing in a gap filled from the loft prior (see :func:`_prior_fill`).
+PRIOR_FILL_DENSITY = 3
+#: Intact sections on each side of a band that the loft prior interpolates (cubic with 2 + 2).
+PRIOR_SECTIONS_PER_SIDE = 2
+
+
+def _loft_prior(sections, candidates, height: float, frame: Frame):
+    """The section at ``height`` of the loft through the intact sections ``candidates`` (2D curve).
+
+    The loft (``surface.loft``: part-wise corresponding points, not-a-knot cubic span-wise) is
+    the blade's height trend: it predicts the missing stretch from the intact sections on both
+    sides of the band, where a deformation can only carry the one reference's shape across the
+    gap. Returns a closed 2D quintic (the loft's knots), or None when there are fewer than two.
+    """
+    from bladerepair.surface import loft  # the surface module imports nothing from here
+
+    secs = [sections[c] for c in candidates]
+    if len(secs) < 2:
+        return None
+    n_c = max(bspline.n_control_points(s.curve) for s in secs)
+    surface = loft(secs, frame, n_u=max(256, 4 * ((4 * n_c + 3) // 4)))
+    iso = surface.iso_v(height)
+    c = np.asarray(iso.c)
+    c2 = np.column_stack([c @ frame.e1, c @ frame.e2])  # linear: the plane curve's control points
+    return BSpline.construct_fast(iso.t, c2, iso.k, extrapolate="periodic")
+
+
+def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DENSITY,
+                neighbours: int = 4) -> np.ndarray:
+    """Points of ``prior`` in each gap of the ordered measured ``points``, equally spaced in arc
+    length at ``density`` times the measured spacing next to the gap (the median of the
+    ``neighbours`` spacings on each side).
+
+    Measured on the three presets (leading-edge, suction and pressure defects, 5 mm): the
+    interpolation through measured + fill points is as close to the design in the gap as the
+    prior itself at density 3 (3-5 µm on the compressor and turbine, 21 µm on the fan's elliptic
+    leading edge, where the prior is the limit); density 1 leaves the leading edge of the
+    compressor (0.2 mm radius) under-sampled, 37 µm; density 2, 5-6 µm.
+    """
+    m = len(points)
+    feet = bspline.project_points(prior, points).u
+    out = []
+    for i, j in gaps:
+        before = points[np.arange(i - neighbours, i + 1) % m]
+        after = points[np.arange(j, j + neighbours + 1) % m]
+        spacing = float(np.median(np.r_[np.linalg.norm(np.diff(before, axis=0), axis=1),
+                                        np.linalg.norm(np.diff(after, axis=0), axis=1)]))
+        lo = feet[i]
+        span = (feet[j] - lo) % 1.0
+        grid = lo + span * np.linspace(0.0, 1.0, 4001)
+        speed = np.linalg.norm(prior(np.mod(grid, 1.0), 1), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+        count = max(2, int(np.ceil(cum[-1] / spacing * density)))
+        u = np.interp(cum[-1] * np.arange(1, count) / count, cum, grid)
+        out.append(prior(np.mod(u, 1.0)))
+    return np.vstack(out) if out else np.zeros((0, 2))
+
+
+def _loft_fill(sections, defective, b, below, above, points, gaps, height, frame, *, exponent,
+               tol, leading_edge_near):
+    """Section ``b`` interpolated through its measured points and points of the loft prior in its
+    gaps (``prior="loft"`` of :func:`repair_blade`); None if no prior or the fit fails."""
+    intact = np.flatnonzero(~np.asarray(defective))
+    lower = [int(c) for c in intact[intact <= below]][-PRIOR_SECTIONS_PER_SIDE:]
+    upper = [int(c) for c in intact[intact >= above]][:PRIOR_SECTIONS_PER_SIDE]
+    try:
+        prior = _loft_prior(sections, lower + upper, height, frame)
+        if prior is None or not gaps:
+            return None
+        fill = _prior_fill(prior, points, gaps)
+        return fit_section(np.vstack([points, fill]), height=height, exponent=exponent, tol=tol,
+                           leading_edge_near=leading_edge_near)
+    except (BladeRepairError, np.linalg.LinAlgError, ValueError):
+        return None
 
 
 def _consistent_leading_edges(sections, ordered, heights, *, exponent, tol) -> None:
@@ -242,6 +333,7 @@ def repair_blade(
     exponent: float = 0.5,
     tol: Tolerances = Tolerances(),
     progress=None,
+    prior: str = "loft",
 ) -> RepairResult:
     """Repair every defective section of a measured blade.
 
@@ -258,10 +350,17 @@ def repair_blade(
     tol : Tolerances
     progress : callable, optional
         Called with the number of sections done after each section (for a progress bar).
-
-    Returns
-    -------
-    RepairResult
+    prior : {"loft", "chains"}
+        How a band with intact sections on both sides is finished. ``"loft"`` (default): its gaps
+        are filled with points of the loft through the nearest intact sections (up to
+        :data:`PRIOR_SECTIONS_PER_SIDE` each side, :func:`_loft_prior`, :func:`_prior_fill`) and
+        the section is interpolated through its measured and fill points, like an intact one.
+        ``"chains"``: the two chains' curves are blended by height and the blend is deformed
+        through the measured points. Measured in the gap (``bench/bench_deformation.py``): the
+        chains carry one neighbour's shape across the gap, and at a leading edge, whose motion
+        along the chord the side points hardly show, that is 25-110 µm off at 5 mm spacing; the
+        loft's height trend from both sides is 4-22 µm off there, and 2-5 µm on the sides
+        (chains: 5-9 µm). One-sided bands (at the tip or root) always use their chain.
 
     Raises
     ------
@@ -269,6 +368,8 @@ def repair_blade(
         Every section defective, or a defective section that cannot be registered.
     """
     mode = DeformMode(mode)
+    if prior not in ("loft", "chains"):
+        raise InputError(f"prior must be 'loft' or 'chains', got {prior!r}")
     timings: dict[str, float] = {}
     messages: list[str] = []
     frame = measurement.frame
@@ -355,7 +456,19 @@ def repair_blade(
             uncertainty = None
             section, reg, result = first
             ref_id = ids[below] if up is not None else ids[above]
-            if up is not None and down is not None:
+            filled = None
+            if up is not None and down is not None and prior == "loft":
+                t2 = time.perf_counter()
+                filled = _loft_fill(sections, defective, b, below, above, ordered[b], gaps[b],
+                                    float(measurement.heights[b]), frame, exponent=exponent,
+                                    tol=tol, leading_edge_near=up[0].curve(0.0))
+                t_def += time.perf_counter() - t2
+            if filled is not None:
+                section = filled
+                uncertainty = float(bspline.project_points(
+                    down[0].curve, up[0].curve(np.linspace(0, 1, 2000, endpoint=False))
+                ).distance.max())
+            elif up is not None and down is not None:
                 a, b_ = up[0].curve, down[0].curve
                 h, h_lo, h_hi = (measurement.heights[b], measurement.heights[below],
                                  measurement.heights[above])
