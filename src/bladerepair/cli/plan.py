@@ -87,19 +87,6 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def _parse_heights(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"--heights must be comma-separated numbers in mm, got {text!r}") from None
-    if not values or not all(math.isfinite(v) for v in values):
-        raise InputError(f"--heights must be comma-separated finite numbers in mm, got {text!r}")
-    if any(b <= a for a, b in zip(values, values[1:], strict=False)):
-        raise InputError(f"--heights must be strictly increasing (ascending section id = "
-                         f"ascending height), got {text!r}")
-    return values
-
-
 def parse_ids(text: str, option: str = "--defective") -> list[int]:
     """Section ids from ``"4:6"``, ``"3,5"`` or ``"1,4:6"`` (ranges inclusive)."""
     ids: list[int] = []
@@ -123,23 +110,9 @@ def parse_ids(text: str, option: str = "--defective") -> list[int]:
 
 
 def _from_preset(args):
-    from bladerepair.synth import PRESETS, preset
+    from bladerepair.cli.simulate import preset_heights
 
-    if args.preset not in PRESETS:
-        raise InputError(f"--preset must be one of {', '.join(PRESETS)}, got {args.preset!r}")
-    blade = preset(args.preset)
-    if args.heights is not None:
-        heights = _parse_heights(args.heights)
-        lo, hi = blade.span
-        outside = [h for h in heights if not lo <= h <= hi]
-        if outside:
-            raise InputError(f"--heights: {outside[0]:g} mm is outside the span [{lo:g}, {hi:g}] mm "
-                             f"of the {args.preset} blade")
-    else:
-        n = 11 if args.sections is None else args.sections
-        if n < 1:
-            raise InputError(f"--sections must be at least 1, got {n}")
-        heights = blade.heights(n)
+    blade, heights = preset_heights(args, min_sections=1)
     sections = blade.sections(heights)
     source = [f"reference: synthetic blade {blade.name!r} ({blade.description})",
               "units: mm; stacking axis +z; section plane z = height"]

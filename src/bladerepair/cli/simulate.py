@@ -96,6 +96,28 @@ def _parse_heights(text: str) -> list[float]:
     return values
 
 
+def preset_heights(args, *, min_sections: int):
+    """The blade of ``--preset`` and its section heights from ``--heights`` or ``--sections``.
+
+    Shared by ``simulate`` and ``plan``; bad values raise :class:`InputError` naming the option.
+    """
+    if args.preset not in PRESETS:
+        raise InputError(f"--preset must be one of {', '.join(PRESETS)}, got {args.preset!r}")
+    blade = preset(args.preset)
+    if args.heights is not None:
+        heights = _parse_heights(args.heights)
+        lo, hi = blade.span
+        outside = [h for h in heights if not lo <= h <= hi]
+        if outside:
+            raise InputError(f"--heights: {outside[0]:g} mm is outside the span [{lo:g}, {hi:g}] mm "
+                             f"of the {args.preset} blade")
+        return blade, heights
+    n = 11 if args.sections is None else args.sections
+    if n < min_sections:
+        raise InputError(f"--sections must be at least {min_sections}, got {n}")
+    return blade, blade.heights(n)
+
+
 def _parse_range(text: str, n_sections: int) -> tuple[int, int]:
     parts = text.split(":")
     try:
@@ -139,21 +161,7 @@ def _defect(args, n_sections: int) -> Defect | None:
 
 
 def run(args) -> int:
-    if args.preset not in PRESETS:
-        raise InputError(f"--preset must be one of {', '.join(PRESETS)}, got {args.preset!r}")
-    blade = preset(args.preset)
-    if args.heights is not None:
-        heights = _parse_heights(args.heights)
-        lo, hi = blade.span
-        outside = [h for h in heights if not lo <= h <= hi]
-        if outside:
-            raise InputError(f"--heights: {outside[0]:g} mm is outside the span [{lo:g}, {hi:g}] mm "
-                             f"of the {args.preset} blade")
-    else:
-        n = 11 if args.sections is None else args.sections
-        if n < 2:
-            raise InputError(f"--sections must be at least 2, got {n}")
-        heights = blade.heights(n)
+    blade, heights = preset_heights(args, min_sections=2)
     if not (math.isfinite(args.noise) and args.noise >= 0):
         raise InputError(f"--noise must be a standard deviation >= 0 in mm, got {args.noise:g}")
     if args.probe_radius is not None and not (math.isfinite(args.probe_radius)
