@@ -16,10 +16,12 @@ from bladerepair.deformation import (
     Deformation,
     DeformMode,
     Gamma,
+    crowded_knots,
     deform,
     energy_matrix,
     foot_parameters,
     gamma_weights,
+    insert_knots,
 )
 from bladerepair.errors import FitError, InputError
 from bladerepair.registration import rotation_matrix
@@ -261,3 +263,103 @@ def test_property_deformation_commutes_with_rigid_motions(angle, tx, ty, mode):
     b = deform(moved_ref, q @ rotation.T + shift, mode=mode)
     u = np.linspace(0, 1, 200, endpoint=False)
     assert np.abs(b.curve(u) - (a.curve(u) @ rotation.T + shift)).max() < 1e-6
+
+
+# --- the realistic setting: fitted noisy reference, density plan, chains -------------------------
+
+
+def _realistic_step(name="turbine", side="suction", width=12.0, h1=20.0, dh=5.0, seed=0):
+    """Reference = the intact section at h1 fitted from its noisy CMM points (as the pipeline
+    does); target = the section dh higher, measured with the density plan, minus a defect."""
+    synth = pytest.importorskip("bladerepair.synth")
+    from bladerepair.features import point_features, section_features
+    from bladerepair.registration import register
+    from bladerepair.section import find_gaps, fit_section, order_points
+
+    blade = synth.preset(name)
+    h2 = h1 + dh
+    defect = synth.Defect(side, 0.5, width, heights=(h2, h2))
+    m = synth.measure(blade, [h1, h2], points_per_part="density", defect=defect, rng=seed)
+    ref = fit_section(m.points[m.rows(1), :2], height=h1)
+    q = m.points[m.rows(2), :2]
+    q = q[order_points(q)]
+    reg = register(ref.curve, section_features(ref), q, point_features(q, find_gaps(q)))
+    section2 = blade.section(h2)
+    s = np.arange(8000) / 8000
+    return reg.apply_curve(ref.curve), q, section2.point2d(s[defect.mask(section2, s)])
+
+
+def test_regression_tangential_sliding_does_not_bulge_the_gap():
+    """The failure of the first smooth mode (turbine, suction defect 12 mm, 5 mm step): the feet
+    of the non-rigid fit slide along the curve, differently on the two sides of the gap (in the
+    CLI case +11 and -185 µm at its ends), and V = q - p(u) carried that tangential jump into a
+    vector field interpolated across the curved gap, in a nearly square system (condition number
+    5e9): here a 4.7 mm bulge (seed 1: 7 mm). Only the normal offsets are constraints now."""
+    moved, q, gap = _realistic_step()
+    out = deform(moved, q)
+    assert out.max_residual < TOL
+    assert _max_distance(out.curve, gap) < 0.025  # the paper's 25 µm
+    assert _max_distance(out.curve, gap) < 0.010  # measured 6.4 µm
+
+
+def test_smooth_refinement_meets_normal_constraints_whatever_the_tangential_weight(monkeypatch):
+    """The soft tangential term only damps the sliding between steps: at the fixed point the feet
+    are closest points, so the result does not depend on its weight."""
+    import bladerepair.deformation as d
+
+    moved, q, gap = _realistic_step(name="compressor", side="pressure", width=10.0, h1=30.0)
+    curves = []
+    for w in (0.3, 1.0, 3.0):
+        monkeypatch.setattr(d, "_TANGENTIAL", w)
+        out = deform(moved, q)
+        assert out.max_residual < TOL
+        curves.append(out.curve)
+    u = np.linspace(0, 1, 3000, endpoint=False)
+    assert max(_max_distance(c, curves[1](u)) for c in curves) < 2e-3  # µm-level, not the gap's
+
+
+def test_denser_target_is_met_after_knot_insertion():
+    """A section measured more densely than its reference (the fan's counts grow with the chord):
+    exact knot insertion where the feet crowd a span leaves the curve as it is and gives the
+    deformation the control points it needs; no FitError."""
+    th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    ref = bs.interpolate_closed(np.c_[20 * np.cos(th), 4 * np.sin(th) + 2 * np.cos(th) ** 2])
+    target = bs.interpolate_closed(np.c_[20.2 * np.cos(th), 4.1 * np.sin(th) + 2.05 * np.cos(th) ** 2])
+    uq = np.sort(np.r_[np.linspace(0.0, 0.3, 25, endpoint=False), np.linspace(0.45, 1.0, 45, endpoint=False)])
+    q = target(uq) + np.random.default_rng(0).normal(0, 1e-3, (len(uq), 2))
+    assert len(q) > bs.n_control_points(ref)  # 70 points, 40 control points
+    feet = foot_parameters(ref, q)
+    refined = insert_knots(ref, crowded_knots(ref, q, u=feet))
+    u = np.linspace(0, 1, 2000, endpoint=False)
+    assert np.abs(refined(u) - ref(u)).max() < 1e-12  # the same curve, so the same feet
+    assert len(crowded_knots(refined, q, u=feet)) == 0  # no span holds two feet any more
+    out = deform(refined, q)
+    assert out.max_residual < TOL
+    assert np.array_equal(out.curve.t, refined.t)
+
+
+@pytest.mark.parametrize(("name", "side", "width"), [("turbine", "suction", 12.0),
+                                                     ("compressor", "leading_edge", 3.0)])
+def test_regression_repair_blade_gap_error(tmp_path, name, side, width):
+    """The pipeline in small (simulate -> read -> repair_blade), 7 sections 5 mm apart, three
+    defective: in the gap the repaired sections are within the paper's 25 µm of the design
+    (measured 3 and 5 µm; before: 200-290 µm on the turbine's up chain, 8.4 mm down, and 25-90 µm at
+    the compressor's leading edge), every measured point on its curve."""
+    synth = pytest.importorskip("bladerepair.synth")
+    from bladerepair.io.measurement import read_measurements
+    from bladerepair.repair import repair_blade
+
+    blade = synth.preset(name)
+    heights = 20.0 + 5.0 * np.arange(7)
+    defect = synth.Defect(side, 0.5, width, sections=(3, 5))
+    synth.simulate_to_files(tmp_path / "m.csv", blade=blade, heights=heights, defect=defect,
+                            points_per_part="density", seed=0)
+    result = repair_blade(read_measurements(tmp_path / "m.csv"))
+    repaired = result.repaired
+    assert [s.section_id for s in repaired] == [3, 4, 5]
+    s = np.arange(8000) / 8000
+    for rep in repaired:
+        exact = blade.section(rep.height)
+        gap = exact.point2d(s[defect.mask(exact, s)])
+        assert _max_distance(rep.section.curve, gap) < 0.025
+        assert _max_distance(rep.section.curve, rep.measured) < TOL

@@ -33,31 +33,64 @@ there*, and that is what the three modes differ in:
     constraint rows, so it dies out within k + 1 control points of the last point: in the middle of
     a wide gap the curve reverts to the (registered) reference.
 ``DeformMode.SMOOTH`` (default)
-    ``min E(Delta p) s.t. B Delta c = V`` with E the bending energy of the *displacement*,
+    ``min E(Delta p)`` with E the bending energy of the *displacement*,
     ``integral |d^2 Delta p / dt^2|^2 dt`` in the knot-index parameter t (each knot span has unit
-    length; :func:`energy_matrix`): the displacement is interpolated smoothly across the gap
-    instead of decaying. Why the displacement: minimising the energy of p + Delta p itself would
-    flatten the reference's own camber and edges, which is what we inherit from the neighbour.
-    Why the knot index and not u: the centripetal parameter gives an edge arc's spans a hundredth
-    of a side's, an energy in u weights them by h^-3, and the minimiser then follows the edges: the
-    gap fill of the compressor preset moves by 0.3 mm when the leading-edge points shift by 0.03
-    mm (measured; knot index: 5 µm). Order 3 (``energy_order=3``) was measured too and is worse.
-    On a closed curve the energy's null space is the constant displacement, which any constraint
-    fixes, so the KKT system is regular; a relative ridge of 1e-12 only guards round-off.
+    length; :func:`energy_matrix`), subject to every point lying *on* the curve -- not at a
+    prescribed u_i: only the normal offset of a point is a constraint, where along the curve it
+    is met is free (:func:`_refine_normal`). The displacement is interpolated smoothly across
+    the gap instead of decaying. Why the displacement: minimising the energy of p + Delta p
+    itself would flatten the reference's own camber and edges, which is what we inherit from the
+    neighbour. Why the knot index and not u: the centripetal parameter gives an edge arc's spans
+    a hundredth of a side's, an energy in u weights them by h^-3, and the minimiser then follows
+    the edges (measured: the compressor's gap fill moves by 0.3 mm when the leading-edge points
+    shift by 0.03 mm; knot index: 5 µm). Arc length (knot-free, so indifferent to the knots
+    :func:`insert_knots` adds) was measured as accurate on the sides but collapsed one chain step
+    of 18 (48 points in one span); a frame energy (normal and tangential components smoothed
+    separately) leaves the constant slide free and blew up. Order 3 (``energy_order=3``) is worse.
 
-``bench/bench_deformation.py`` measures them on the synthetic presets (reference = the intact
-section at h1 as the simulated CMM measures it, target = the exact section 3, 5 or 10 mm higher,
-measured with the paper's density, l / l0 = 3.5, 1 µm noise, minus a gap on either side): the
-largest error in the gap is 2.2 µm median, 10.9 µm worst for ``smooth``, against 63 / 418 µm for
-``least-norm`` and the paper's sweeps (which converge to it); :data:`DEFAULT_MODE` is ``smooth``.
+Why normal constraints only (the failure of the first smooth mode, and its fix)
+    The first smooth mode solved ``min E s.t. B Delta c = V`` with V = q - p(u_i) at the feet of
+    the non-rigid pre-fit (below). In the realistic pipeline (a reference fitted from noisy
+    points, the density plan's 1-2 point changes, chains) it put 200-300 µm bulges into the gap
+    of the turbine's suction side and 8 mm one chain further: (1) the pre-fit's point-to-line data
+    term lets the curve slide along itself, and with nothing in the gap the two sides slide
+    independently -- the tangential parts of V jumped from +11 to -185 µm across the gap; the
+    bending energy interpolates the *vector* field, and a tangential jump carried across a curved
+    gap becomes a normal bulge (tangential offset x turning angle); (2) about one measured point
+    per knot span made B nearly square (condition number 5e9), so every such inconsistency was
+    met by large, oscillating control-point moves. Sliding along the curve is only a
+    reparameterisation, so it must not be a constraint: with n_i the normal at the foot the
+    constraints are the N scalar ``n_i . (p(u_i) - q_i) = 0`` for 2 n_c unknowns (far from square),
+    re-projected to closest points until the points lie on the curve (Gauss-Newton on the
+    point-to-curve distances; a soft tangential term damps the sliding from step to step and
+    vanishes at the fixed point). Measured on the same cases the pre-fit itself was within 3 µm in
+    the gap; the vector solve after it, 293 µm; the normal-constraint refinement, 3 µm. It also
+    meets sections measured somewhat more densely than the reference (up to about two points a
+    span), which the vector form cannot (one a span); where points crowd more, the repair driver
+    inserts knots first (:func:`crowded_knots`, :func:`insert_knots`).
 
-Where each point is met (:func:`foot_parameters`) matters as much as the mode: the paper's
-closest point on the registered reference fails wherever an edge has moved by about its radius
-between the sections; the default finds the feet on the reference first deformed towards the
-points by a non-rigid ICP (point-to-line, falling stiffness). The u_i are then fixed: every mode
-is linear, the direct ones exact in one solve; re-projecting in the paper's sweeps
-(``reproject=True``) was measured to change the gap error by under 1 µm and to converge in
-fewer sweeps where it converges (49-159), but to stall in more cases (10 of 18 against 7).
+``DeformMode.PAPER`` and ``DeformMode.LEAST_NORM`` keep the vector constraints B Delta c = V at
+fixed feet: they are the paper's sweeps and their Kaczmarz limit, kept for comparison. A
+decomposed least-norm (normal constraints, identity weight) was measured: from the non-rigid start
+it stays at the start's gap fill (so it is no longer "least norm") and missed the tolerance once.
+
+Where each point is met matters as much as the mode: the paper's closest point on the registered
+reference fails wherever an edge has moved by about its radius between the sections (the feet of
+an edge arc collapse onto the side beside it); the default (``Correspondence.NONRIGID``) first
+deforms the reference towards the points by a non-rigid ICP (point-to-line, stiffness falling
+from 1e2 to 1e-4, :func:`_nonrigid_fit`) and refines from there; ``CLOSEST`` refines from the
+registered reference itself (right when the reference is already close everywhere: from a
+reference 5 µm off in the gap the non-rigid start ends 34 µm off, the closest start 8 µm; but from
+an intact neighbour it fails at the edges). A tangential damping of the pre-fit was measured and
+does not help. For the paper's modes the u_i are fixed (:func:`foot_parameters`); re-projecting in
+the sweeps (``reproject=True``) changes the gap error by under 1 µm.
+
+Measured (``bench/bench_deformation.py`` runs the whole pipeline, simulate -> repair_blade, on
+three presets x suction / pressure / leading-edge defects, 3-10 mm spacing, 1-6 defective
+sections, 0-5 µm noise): the paper's chains with this mode are 2-13 µm off in the gap of a side
+defect, one neighbour at a time; at a leading edge 20-450 µm, because the nose's motion along the
+chord is all but invisible in the side points next to the gap -- which is why the repair driver
+fills a gap between intact sections from their loft (``repair.repair_blade(prior="loft")``).
 
 References
 ----------
@@ -149,7 +182,7 @@ _GAUSSIAN_SIGMA = 0.5
 #: matrix regular against round-off.
 _RIDGE = 1e-12
 
-#: Weight of the penalised fallback solve (relative), measured on the fan preset at 10 mm, where
+#: Weight of least-norm's penalised fallback solve (relative), measured on the fan preset at 10 mm, where
 #: the target is measured more densely than the reference: 1e-6..1e-8 keep the gap error at 7 µm
 #: and the residual at the least-squares floor (0.7 µm); 1e-12 lets it oscillate by 4 mm.
 _PENALTY = 1e-8
@@ -185,7 +218,8 @@ class Deformation:
     max_residual : float
         Largest distance of a measured point from the deformed curve, re-projected (mm).
     iterations : int
-        Sweeps of the paper mode; 1 for the direct solves.
+        Sweeps of the paper mode, refinement steps of the smooth mode (re-projections), 1 for
+        least-norm.
     mode : DeformMode
     displacement : (n_c, 2) float
         Control-point displacements Delta c (read-only).
@@ -371,9 +405,10 @@ def foot_parameters(
     trailing-edge radius is 0.55 mm). After registration the target's edge arc lies inside the
     reference's, and the closest points of its points fall on the side beside the reference's arc:
     five in one knot span, more constraints than its control points can meet, and no curve passes
-    through them. In the bench ``closest`` misses the tolerance in 10 of 18 cases (errors up to
-    5.5 mm); ``nonrigid`` meets it in all but the 3 where the target is measured more densely than
-    the reference, which no correspondence can meet (the least-squares floor there is 0.7 µm).
+    through them. In the first (isolated) bench ``closest`` missed the tolerance in 10 of 18
+    cases with the vector constraints (errors up to 5.5 mm), ``nonrigid`` in the 3 where the target
+    was measured more densely than the reference. The smooth mode no longer holds the points at
+    these feet, only starts from the pre-fit (:func:`_refine_normal`).
     """
     q = _as_points2(points2, "points2")
     correspondence = Correspondence(correspondence)
@@ -403,8 +438,11 @@ def _refine_normal(curve, q, c0, start, weight, tol, max_iter=_REFINE_ITERATIONS
     is met, a reparameterisation -- is a soft term that only damps the sliding from step to step.
     At a fixed point the feet are closest points, so t_i . (p(u_i) - q_i) = 0, the soft term and
     its gradient vanish, and Delta solves min Delta^T W Delta under the normal constraints alone,
-    whatever w: w sets the speed (w = 1: 1-3 steps; w = 1e-3: 15 steps, still 3e-5 µm off), not
-    the result. Returns (control points, steps).
+    whatever w (tested): w sets the speed, not the result. Measured on the fan's 21.5 mm step
+    (start 0.42 µm off): w = 0.1-10 converge in 1-2 steps, w = 1e-4..1e-2 slide back and forth
+    (1e-2 mm still off after 15), w = 0 oscillates at 0.4 µm. The steps stop at 1e-6 of the
+    tolerance (Gauss-Newton is quadratic there) or after three without improvement; the best
+    step is returned. Returns (control points, steps).
     """
     n_c = len(c0)
     big = np.kron(np.eye(2), weight)
@@ -628,7 +666,9 @@ def deform(
     energy_order : int
         Smooth mode only: the derivative order r of the energy (2 bending, 3 measured worse).
     correspondence : Correspondence
-        How the parameters u_i are found, see :func:`foot_parameters`.
+        Paper and least-norm: how the fixed parameters u_i are found, see :func:`foot_parameters`.
+        Smooth: where the refinement starts, ``nonrigid`` (default) from the non-rigid pre-fit,
+        ``closest`` from the registered reference itself (see the module notes).
     max_sweeps : int, optional
         Paper mode only: sweep limit; default ``10 * tol.deformation_max_iter``.
     check : bool

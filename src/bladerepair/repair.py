@@ -6,7 +6,10 @@ Data flow, one way::
       -> intact sections fitted (closed four-part quintics)
       -> each defective band repaired from the intact section below it upwards and from the one above
          it downwards, each repaired section the reference for the next (register, then deform)
-      -> the two chains blended by height; their disagreement is the band's uncertainty
+      -> between intact sections (``prior="loft"``, default): the gaps filled with points of the
+         height trend of the intact sections either side (``_HeightPrior``), the section
+         interpolated through measured + fill points; (``prior="chains"``) the two chains blended
+         by height and deformed; the chains' disagreement is the band's uncertainty
       -> RepairResult (final Section per input section, numbers for the summary)
 
 Where only one intact neighbour exists (a band reaching the tip or the root) the band is repaired from
@@ -222,31 +225,77 @@ def _chain(references: Section, band_points, band_features, *, mode, tol):
     return out
 
 
-#: Fill points per measured spacing in a gap filled from the loft prior (see :func:`_prior_fill`).
+#: Fill points per measured spacing in a gap filled from the height prior (see :func:`_prior_fill`).
 PRIOR_FILL_DENSITY = 3
-#: Intact sections on each side of a band that the loft prior interpolates (cubic with 2 + 2).
+#: Intact sections on each side of a band that the height prior interpolates (cubic with 2 + 2).
 PRIOR_SECTIONS_PER_SIDE = 2
+#: Corresponding points per side (nose to nose) of the height prior.
+_PRIOR_SAMPLES = 300
 
 
-def _loft_prior(sections, candidates, height: float, frame: Frame):
-    """The section at ``height`` of the loft through the intact sections ``candidates`` (2D curve).
+def _noses(section: Section) -> tuple[float, float]:
+    """Parameters of the two extreme points of a section along its chord direction (O1 -> O2):
+    the leading- and trailing-edge noses, found without the joins (Newton on p'(u) . d = 0)."""
+    curve = section.curve
+    d = section_features(section).chord_direction
+    if d is None:  # no edge circles: the direction from u = 0 (the LE tip) to the TE part
+        d = curve(0.5 * (section.joins[1] + section.joins[2])) - curve(0.0)
+    d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
+    n = 4000
+    u = np.arange(n) / n
+    along = curve(u) @ d
+    d1, d2 = curve.derivative(1), curve.derivative(2)
+    out = []
+    for x in (u[int(np.argmin(along))], u[int(np.argmax(along))]):
+        for _ in range(10):
+            g, h = float(d1(x % 1.0) @ d), float(d2(x % 1.0) @ d)
+            step = float(np.clip(-g / h, -1.0 / n, 1.0 / n)) if h != 0 else 0.0
+            x += step
+            if abs(step) < 1e-14:
+                break
+        out.append(x % 1.0)
+    return out[0], out[1]
 
-    The loft (``surface.loft``: part-wise corresponding points, not-a-knot cubic span-wise) is
-    the blade's height trend: it predicts the missing stretch from the intact sections on both
-    sides of the band, where a deformation can only carry the one reference's shape across the
-    gap. Returns a closed 2D quintic (the loft's knots), or None when there are fewer than two.
+
+class _HeightPrior:
+    """The blade's height trend through intact sections: the section predicted at any height.
+
+    Each intact section is sampled at the same fractions of arc length along each side, from one
+    nose to the other (:func:`_noses`; fractions denser near the noses); corresponding samples are
+    interpolated in height by the polynomial through the sections (cubic with 2 + 2, linear with
+    1 + 1), and the predicted samples by a closed quintic. Why not ``surface.loft``: its
+    correspondence runs between the joins, which move by a point from section to section when the
+    edge runs are found in 5 µm noise, and the side names can flip there; measured at 5 µm noise
+    the loft's prediction was 160-390 µm off at the turbine's leading edge, this one 17-25 µm (at
+    1 µm the two agree to 0.2 µm). The noses are matched to the first section's by position, so a
+    section whose edges are labelled the other way round still lines up.
     """
-    from bladerepair.surface import loft  # the surface module imports nothing from here
 
-    secs = [sections[c] for c in candidates]
-    if len(secs) < 2:
-        return None
-    n_c = max(bspline.n_control_points(s.curve) for s in secs)
-    surface = loft(secs, frame, n_u=max(256, 4 * ((4 * n_c + 3) // 4)))
-    iso = surface.iso_v(height)
-    c = np.asarray(iso.c)
-    c2 = np.column_stack([c @ frame.e1, c @ frame.e2])  # linear: the plane curve's control points
-    return BSpline.construct_fast(iso.t, c2, iso.k, extrapolate="periodic")
+    def __init__(self, sections):
+        k = np.arange(_PRIOR_SAMPLES) / _PRIOR_SAMPLES
+        fractions = 0.5 * (k + 0.5 * (1.0 - np.cos(np.pi * k)))  # half even, half cosine
+        self.heights = np.array([s.height for s in sections], dtype=np.float64)
+        noses = [_noses(s) for s in sections]
+        first = sections[0].curve(np.array(noses[0]))
+        samples = []
+        for s, (a, b) in zip(sections, noses, strict=True):
+            pa, pb = s.curve(np.array([a, b]))
+            if np.linalg.norm(pa - first[0]) > np.linalg.norm(pa - first[1]):
+                a, b = b, a
+            sides = []
+            for lo, hi in ((a, b + (b < a)), (b, a + (a < b))):
+                grid = np.linspace(lo, hi, 4001)
+                speed = np.linalg.norm(s.curve(np.mod(grid, 1.0), 1), axis=1)
+                cum = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+                sides.append(s.curve(np.mod(np.interp(fractions * cum[-1], cum, grid), 1.0)))
+            samples.append(np.vstack(sides))
+        self.samples = np.array(samples)
+
+    def __call__(self, height: float) -> BSpline:
+        h = self.heights
+        w = np.array([np.prod([(height - h[j]) / (h[i] - h[j]) for j in range(len(h)) if j != i])
+                      for i in range(len(h))])
+        return bspline.interpolate_closed(np.einsum("s,snd->nd", w, self.samples))
 
 
 def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DENSITY,
@@ -258,8 +307,10 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
     Measured on the three presets (leading-edge, suction and pressure defects, 5 mm): the
     interpolation through measured + fill points is as close to the design in the gap as the
     prior itself at density 3 (3-5 µm on the compressor and turbine, 21 µm on the fan's elliptic
-    leading edge, where the prior is the limit); density 1 leaves the leading edge of the
-    compressor (0.2 mm radius) under-sampled, 37 µm; density 2, 5-6 µm.
+    leading edge, where the prior inherits the intact sections' own 19 µm fit error there);
+    density 1 leaves the leading edge of the compressor (0.2 mm radius) under-sampled, 37 µm;
+    density 2, 5-6 µm. Adding the measured points' normal offsets from the prior (interpolated
+    across the gap) to the fill was measured too: no better.
     """
     m = len(points)
     feet = bspline.project_points(prior, points).u
@@ -280,20 +331,27 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
-def _loft_fill(sections, defective, b, below, above, points, gaps, height, frame, *, exponent,
-               tol, leading_edge_near):
-    """Section ``b`` interpolated through its measured points and points of the loft prior in its
-    gaps (``prior="loft"`` of :func:`repair_blade`); None if no prior or the fit fails."""
+def _loft_fill(prior, points, gaps, height, *, exponent, tol, leading_edge_near):
+    """A section interpolated through its measured points and the height prior's points in its
+    gaps (``prior="loft"`` of :func:`repair_blade`); None if the fit fails."""
+    if prior is None or not gaps:
+        return None
+    try:
+        fill = _prior_fill(prior(height), points, gaps)
+        return fit_section(np.vstack([points, fill]), height=height, exponent=exponent, tol=tol,
+                           leading_edge_near=leading_edge_near)
+    except (BladeRepairError, np.linalg.LinAlgError, ValueError):
+        return None
+
+
+def _band_prior(sections, defective, below, above):
+    """The :class:`_HeightPrior` of the intact sections nearest a band (up to
+    :data:`PRIOR_SECTIONS_PER_SIDE` each side), or None."""
     intact = np.flatnonzero(~np.asarray(defective))
     lower = [int(c) for c in intact[intact <= below]][-PRIOR_SECTIONS_PER_SIDE:]
     upper = [int(c) for c in intact[intact >= above]][:PRIOR_SECTIONS_PER_SIDE]
     try:
-        prior = _loft_prior(sections, lower + upper, height, frame)
-        if prior is None or not gaps:
-            return None
-        fill = _prior_fill(prior, points, gaps)
-        return fit_section(np.vstack([points, fill]), height=height, exponent=exponent, tol=tol,
-                           leading_edge_near=leading_edge_near)
+        return _HeightPrior([sections[c] for c in lower + upper])
     except (BladeRepairError, np.linalg.LinAlgError, ValueError):
         return None
 
@@ -352,8 +410,8 @@ def repair_blade(
         Called with the number of sections done after each section (for a progress bar).
     prior : {"loft", "chains"}
         How a band with intact sections on both sides is finished. ``"loft"`` (default): its gaps
-        are filled with points of the loft through the nearest intact sections (up to
-        :data:`PRIOR_SECTIONS_PER_SIDE` each side, :func:`_loft_prior`, :func:`_prior_fill`) and
+        are filled with points of the height trend of the nearest intact sections (up to
+        :data:`PRIOR_SECTIONS_PER_SIDE` each side, :class:`_HeightPrior`, :func:`_prior_fill`) and
         the section is interpolated through its measured and fill points, like an intact one.
         ``"chains"``: the two chains' curves are blended by height and the blend is deformed
         through the measured points. Measured in the gap (``bench/bench_deformation.py``): the
@@ -449,6 +507,11 @@ def repair_blade(
         except RegistrationError as exc:
             raise InputError(f"{label}: band of sections {ids[i]}-{ids[j]}: {exc}") from exc
         t_reg += time.perf_counter() - t1
+        height_prior = None
+        if prior == "loft" and "up" in chains and "down" in chains:
+            t1 = time.perf_counter()
+            height_prior = _band_prior(sections, defective, below, above)
+            t_def += time.perf_counter() - t1
         for k, b in enumerate(band):
             up = chains.get("up", [None] * len(band))[k]
             down = chains.get("down", [None] * len(band))[k]
@@ -459,9 +522,9 @@ def repair_blade(
             filled = None
             if up is not None and down is not None and prior == "loft":
                 t2 = time.perf_counter()
-                filled = _loft_fill(sections, defective, b, below, above, ordered[b], gaps[b],
-                                    float(measurement.heights[b]), frame, exponent=exponent,
-                                    tol=tol, leading_edge_near=up[0].curve(0.0))
+                filled = _loft_fill(height_prior, ordered[b], gaps[b],
+                                    float(measurement.heights[b]), exponent=exponent, tol=tol,
+                                    leading_edge_near=up[0].curve(0.0))
                 t_def += time.perf_counter() - t2
             if filled is not None:
                 section = filled
