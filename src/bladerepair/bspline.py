@@ -17,11 +17,14 @@ curve's *control points* are the ``n_c`` independent ones; :func:`control_points
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
+from scipy.linalg import solve_banded
+from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
 from bladerepair.errors import FitError, InputError
@@ -50,6 +53,7 @@ DEGREE = 5
 
 # Gauss-Legendre nodes for integrating |p'| over one knot span (exact for polynomials of degree 15).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL4 = np.polynomial.legendre.leggauss(4)
 
 
 def _as_points(points, name: str = "points") -> np.ndarray:
@@ -207,9 +211,105 @@ def interpolate_closed(points, u=None, *, exponent: float = 0.5) -> BSpline:
     u = np.asarray(u, dtype=np.float64)
     if u.shape != (len(pts),) or u[0] != 0 or np.any(np.diff(u) <= 0) or u[-1] >= 1:
         raise FitError("closed-curve parameters must increase from 0 and stay below 1")
-    return make_interp_spline(
-        np.append(u, 1.0), np.vstack([pts, pts[:1]]), k=DEGREE, bc_type="periodic"
-    )
+    return _periodic_interpolant(u, pts, DEGREE)
+
+
+def _periodic_knots(x: np.ndarray, k: int) -> np.ndarray:
+    """The knots of scipy's ``make_interp_spline(x, y, k, bc_type="periodic")`` for odd k: the
+    data sites, extended by k on each side with the spacings round the circle."""
+    n = len(x)
+    dx = np.diff(x)
+    t = np.zeros(n + 2 * k)
+    t[k:-k] = x
+    for i in range(k):
+        t[k - i - 1] = t[k - i] - dx[-(i % (n - 1)) - 1]
+        t[-k + i] = t[-k + i - 1] + dx[i % (n - 1)]
+    return t
+
+
+def _periodic_interpolant(u: np.ndarray, pts: np.ndarray, k: int) -> BSpline:
+    """``make_interp_spline(append(u, 1), vstack([pts, pts[:1]]), k, bc_type="periodic")`` --
+    the same knots and coefficient layout, the same curve to round-off -- by a folded band solve.
+
+    The m conditions p(u_i) = pts_i on the m independent coefficients d_j are a cyclic band
+    (row i couples d_i .. d_(i+k-1), round the cycle). Shifting the unknowns by (k-1)/2 centres
+    the band; ordering rows and unknowns round the cycle as 0, m-1, 1, m-2, ... makes it an
+    ordinary band of half-width 2 (k+1)/2, solved by LAPACK gbsv in O(m k^2). scipy's periodic
+    path (Woodbury on the cyclic band) takes 3.6x the time at m = 50 (671 against 185 µs);
+    every section fit, loft fill and height prior calls this.
+    """
+    m = len(u)
+    if k % 2 == 0 or m < 4 * k:
+        return make_interp_spline(np.append(u, 1.0), np.vstack([pts, pts[:1]]), k=k,
+                                  bc_type="periodic")
+    t = _periodic_knots(np.append(u, 1.0), k)
+    base = BSpline.construct_fast(t, np.zeros((m + k, 1)), k, extrapolate="periodic")
+    first, vals = _local_basis(base, u)
+    shift = (k - 1) // 2
+    a = np.zeros((m, m))
+    a[np.arange(m)[:, None], np.mod(first[:, None] + np.arange(-shift, k + 1 - shift)[None, :], m)] \
+        = vals
+    fold, rows, cols, valid, band = _fold_cyclic(m, k - shift)
+    ab = np.where(valid, a[rows, cols], 0.0)
+    e = np.empty_like(pts)
+    e[fold] = solve_banded((band, band), ab, pts[fold], check_finite=False)
+    d = np.roll(e, shift, axis=0)  # d_j = e_(j - shift)
+    return BSpline.construct_fast(t, np.concatenate([d, d[:k]]), k, extrapolate="periodic")
+
+
+_CYCLIC_CACHE: dict = {}
+
+
+def _fold_cyclic(m: int, reach: int):
+    """(fold, rows, cols, valid, band) for a cyclic band of entries (i, j) with |i - j| <= reach
+    round the cycle of m: ``fold[p]`` is the cycle index at position p (0, m-1, 1, m-2, ...),
+    the folded matrix has half-width ``band = 2 reach``, and ``a[rows, cols]`` (where ``valid``)
+    is its band storage for ``solve_banded``: ab[band + p - q, q] = a[fold[p], fold[q]]."""
+    key = (m, reach)
+    if key not in _CYCLIC_CACHE:
+        if len(_CYCLIC_CACHE) >= 64:  # one entry per point count seen: keep it bounded
+            _CYCLIC_CACHE.clear()
+        fold = np.empty(m, dtype=np.int64)
+        fold[0::2] = np.arange((m + 1) // 2)
+        fold[1::2] = m - 1 - np.arange(m // 2)
+        band = 2 * reach
+        q = np.arange(m)[None, :]
+        p = q + np.arange(-band, band + 1)[:, None]  # ab row band + p - q  <->  offset p - q
+        valid = (p >= 0) & (p < m)
+        p = np.clip(p, 0, m - 1)
+        _CYCLIC_CACHE[key] = (fold, fold[p], fold[np.broadcast_to(q, p.shape)], valid, band)
+    return _CYCLIC_CACHE[key]
+
+
+def _clamped_piece(spline: BSpline, knots: np.ndarray) -> np.ndarray:
+    """Control points of a curve's piece in the clamped knot vector ``knots`` (k + 1 equal end
+    knots, the interior ones knots of the curve, all inside its domain or, for a closed curve,
+    running over its end): blossoming, d_i = the blossom of the piece's polynomial on a span
+    within [knots[i], knots[i + k + 1]] at knots[i + 1 .. i + k].
+
+    The blossom of sum_m a_m h^m at (h_1..h_k) is sum_m a_m e_m(h) / C(k, m), e_m the elementary
+    symmetric polynomials; the curve's power form (``_power_form``) is in the normalised span
+    variable, so h_l = (x_l - span start) / span width.
+    """
+    kd, p = _power_form(spline)
+    k = kd.k
+    n = len(knots) - k - 1
+    i = np.arange(n)
+    j = np.clip(i + (k + 1) // 2, k, n - 1)  # a non-empty span of the clamped vector
+    x0, w = knots[j], knots[j + 1] - knots[j]
+    args = knots[i[:, None] + np.arange(1, k + 1)[None, :]]
+    h = (args - x0[:, None]) / w[:, None]
+    e = np.zeros((n, k + 1))
+    e[:, 0] = 1.0
+    for col in range(k):
+        e[:, 1:] += h[:, col : col + 1] * e[:, :-1]
+    e /= _BINOMIAL[k, : k + 1]
+    span = kd.locate(x0 + 0.5 * w)[0]  # the curve's span there (wrapped for a closed curve)
+    return np.einsum("nm,nmd->nd", e, p[span])
+
+
+#: _BINOMIAL[k, m] = C(k, m).
+_BINOMIAL = np.array([[float(math.comb(n, m)) for m in range(16)] for n in range(16)])
 
 
 def greville_nodes(spline: BSpline) -> np.ndarray:
@@ -262,14 +362,60 @@ def basis_matrix(spline: BSpline, u, nu: int = 0) -> np.ndarray:
     -------
     (N, n_c) float
         Row i holds N_{j,k}^{(nu)}(u_i); the curve is ``basis_matrix(s, u) @ control_points(s)``.
+
+    Notes
+    -----
+    Filled from the k + 1 nonzero functions per row (the cached power form, ``_local_basis``),
+    not by evaluating a spline with identity coefficients: O(N k) instead of O(N n_c k).
     """
-    n = len(spline.t) - spline.k - 1
-    eye = BSpline.construct_fast(spline.t, np.eye(n), spline.k, extrapolate=spline.extrapolate)
-    full = eye(_wrap(spline, np.atleast_1d(u)), nu)
-    if is_closed(spline):
-        n_c = n - spline.k
-        full = full[:, :n_c] + np.pad(full[:, n_c:], ((0, 0), (0, n_c - spline.k)))
-    return full
+    uu = _wrap(spline, np.atleast_1d(np.asarray(u, dtype=np.float64)).reshape(-1))
+    first, vals = _local_basis(spline, uu, nu)
+    return _dense_basis(first, vals, n_control_points(spline), is_closed(spline))
+
+
+def _dense_basis(first: np.ndarray, vals: np.ndarray, n_c: int, closed: bool) -> np.ndarray:
+    """(N, n_c) basis matrix from the k + 1 local values per row (``_local_basis``)."""
+    n, k1 = vals.shape
+    cols = first[:, None] + np.arange(k1)[None, :]
+    out = np.zeros((n, n_c))
+    if closed:
+        cols = np.mod(cols, n_c)
+        if n_c < k1:  # a column repeats within a row: accumulate
+            np.add.at(out, (np.repeat(np.arange(n), k1), cols.ravel()), vals.ravel())
+            return out
+    out[np.arange(n)[:, None], cols] = vals
+    return out
+
+
+def _project_family(curve: BSpline, q: np.ndarray, c: np.ndarray, initial, *,
+                    per_span: int = 16, iterations: int = 12):
+    """``project_points(with_control_points(curve, c), q, initial=initial)`` without building
+    the curve: for loops over many control-point sets with one knot vector (the deformation's).
+    The same operations (tables and samples from the knots' cached maps, the same seeds and
+    iteration), so the same feet. Returns (u, foot, tangent, distance, basis (N, n_c)), the
+    basis matrix of the feet (``basis_matrix(curve, u)``) from the iteration's last spans.
+    """
+    kd = _knots(curve)
+    k = kd.k
+    closed = kd.periodic
+    c2 = np.concatenate([c, c[:k]]) if closed else np.asarray(c, dtype=np.float64)
+    d = c2.shape[1]
+    table = np.matmul(kd.derivative_map(4), c2[kd.index]).reshape(len(kd.scale), k + 1, 4 * d)
+    dense, cap, seed_basis = _seed_grid(curve, per_span, None)
+    samples = seed_basis @ c2
+    if len(q) * len(dense) <= _BRUTE_PAIRS:
+        nearest = _nearest_brute(samples, q)
+    else:
+        nearest = cKDTree(samples).query(q)[1]
+    u0 = None if initial is None else np.asarray(initial, dtype=np.float64).reshape(-1)
+    u, foot, tangent, dist, j, h = _closest(kd, table, q, dense[nearest], samples[nearest], cap,
+                                            kd.a, kd.b, False, u0, iterations)
+    n_c = len(c)
+    if j is None:
+        first, vals = _local_basis(curve, _wrap(curve, u))
+    else:
+        first, vals = j, np.matmul(kd.coef[j], _powers(h, 0, k)[:, :, None])[:, :, 0]
+    return u, foot, tangent, dist, _dense_basis(first, vals, n_c, closed)
 
 
 @dataclass(frozen=True, slots=True)
@@ -284,11 +430,14 @@ class Projection:
         Foot points p(u).
     distance : (N,) float
         Unsigned distances |q - p(u)|.
+    tangent : (N, d) float or None
+        The curve's first derivative p'(u) at the feet (not normalised), when computed.
     """
 
     u: np.ndarray
     foot: np.ndarray
     distance: np.ndarray
+    tangent: np.ndarray | None = None
 
 
 def _dense_parameters(spline: BSpline, per_span: int, window=None) -> np.ndarray:
@@ -320,27 +469,337 @@ def _cached(spline: BSpline) -> dict:
         return {}
 
 
-def _derivatives(spline: BSpline) -> tuple[BSpline, BSpline]:
-    entry = _cached(spline)
-    if "d" not in entry:
-        entry["d"] = (spline.derivative(1), spline.derivative(2))
-    return entry["d"]
+# --- fast evaluation: the piecewise power form ----------------------------------------------------
+#
+# scipy's BSpline.__call__ costs ~50-90 µs a call whatever the number of points (argument checks,
+# copies), and ``derivative()`` ~100 µs; projection and the deformation call them hundreds of
+# times per section. On each knot span a degree-k curve is a polynomial, so once per knot vector
+# we take the Taylor coefficients of the k + 1 nonzero basis functions at every span's left end
+# (Piegl & Tiller's DersBasisFuns, exact), and once per curve their combination with the control
+# points: evaluating (and differentiating) at N parameters is then one gather and a Horner scheme.
+# The variable is normalised to the span, h = (x - t_s) / (t_{s+1} - t_s) in [0, 1], which keeps the
+# coefficients O(|c|); the result agrees with scipy's de Boor evaluation to ~1e-13 relative (tested).
+
+_KNOTS_CACHE: dict = {}
+#: Knot vectors kept (~0.2 MB each for a 60-span section: basis coefficients, seed basis); a
+#: repair uses one per section and per knot insertion, a batch blade after blade.
+_KNOTS_CACHE_SIZE = 128
 
 
-def _seeds(spline: BSpline, per_span: int, window):
+def _ders_basis(t: np.ndarray, k: int, span: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
+    """(n + 1, k + 1, N): the d-th derivative of basis function ``span - k + r`` at x, ``[d, r]``
+    (The NURBS Book, Algorithm A2.3, vectorised over the points)."""
+    m = x.shape[0]
+    ndu = np.empty((k + 1, k + 1, m))
+    ndu[0, 0] = 1.0
+    left = np.empty((k + 1, m))
+    right = np.empty((k + 1, m))
+    for j in range(1, k + 1):
+        left[j] = x - t[span + 1 - j]
+        right[j] = t[span + j] - x
+        saved = np.zeros(m)
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    ders = np.zeros((n + 1, k + 1, m))
+    ders[0] = ndu[:, k]
+    n = min(n, k)
+    a = np.empty((2, k + 1, m))
+    for r in range(k + 1):
+        s1, s2 = 0, 1
+        a[0, 0] = 1.0
+        for kk in range(1, n + 1):
+            d = np.zeros(m)
+            rk, pk = r - kk, k - kk
+            if r >= kk:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d = a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = kk - 1 if r - 1 <= pk else k - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d = d + a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, kk] = -a[s1, kk - 1] / ndu[pk + 1, r]
+                d = d + a[s2, kk] * ndu[r, pk]
+            ders[kk, r] = d
+            s1, s2 = s2, s1
+    factor = k
+    for kk in range(1, n + 1):
+        ders[kk] *= factor
+        factor *= k - kk
+    return ders
+
+
+class _Knots:
+    """What evaluation needs of one knot vector (shared by every curve with those knots).
+
+    Spans are numbered j = 0..S-1 for the knot intervals [t_{k+j}, t_{k+j+1}) of the domain (S =
+    n - k, n the number of coefficients); ``coef[j, i, p]`` is the p-th Taylor coefficient, in
+    the normalised span variable h, of basis function ``j + i`` (zero on empty spans).
+    """
+
+    __slots__ = ("t", "k", "n", "periodic", "a", "b", "inner", "left", "scale", "coef",
+                 "coef_t", "index", "shift", "shift_factor", "scale_powers", "cache")
+
+    def __init__(self, t: np.ndarray, k: int, periodic: bool):
+        t = np.array(t, dtype=np.float64)
+        t.flags.writeable = False
+        n = len(t) - k - 1
+        self.t, self.k, self.n, self.periodic = t, k, n, periodic
+        self.a, self.b = float(t[k]), float(t[n])
+        span = np.arange(k, n)
+        width = t[span + 1] - t[span]
+        live = width > 0
+        self.inner = t[k + 1 : n]  # searchsorted(inner, x, "right") = j, clipped to the end spans
+        self.left = t[span].copy()
+        self.scale = np.where(live, 1.0 / np.where(live, width, 1.0), 0.0)
+        coef = np.zeros((len(span), k + 1, k + 1))
+        if np.any(live):
+            s = span[live]
+            ders = _ders_basis(t, k, s, t[s], k)  # (p, i, s)
+            fact = np.cumprod(np.r_[1.0, np.arange(1, k + 1)])
+            coef[live] = (np.transpose(ders, (2, 1, 0))
+                          * (width[live][:, None] ** np.arange(k + 1) / fact)[:, None, :])
+        self.coef = coef
+        self.coef_t = np.ascontiguousarray(coef.transpose(0, 2, 1))  # [j, p, i]
+        self.index = span[:, None] - k + np.arange(k + 1)[None, :]  # (S, k+1) padded coefficients
+        # derivative-table layout (see _table): entry [p, nu] takes power coefficient p + nu
+        rows = k + 1
+        pn = np.arange(k + 1)[:, None] + np.arange(rows)[None, :]
+        self.shift = np.minimum(pn, k)
+        self.shift_factor = np.where(pn <= k, _FALLING[np.arange(rows)[None, :], np.minimum(pn, 15)],
+                                     0.0)  # (p, nu): (p + nu)! / p!
+        self.scale_powers = self.scale[:, None] ** np.arange(rows)[None, :]  # (S, nu)
+        self.cache = {}
+
+    def derivative_map(self, rows: int) -> np.ndarray:
+        """(S, (k+1) rows, k+1): maps a span's control points to its derivative table (``_table``):
+        entry [j, p * rows + nu, i] = coef[j, i, p + nu] (p + nu)! / p! scale_j^nu."""
+        key = ("derivative map", rows)
+        if key not in self.cache:
+            k = self.k
+            fac = self.shift_factor[None, :, :rows] * self.scale_powers[:, None, :rows]  # (S,p,nu)
+            m = self.coef_t[:, self.shift[:, :rows], :] * fac[..., None]  # (S, p, nu, i)
+            self.cache[key] = np.ascontiguousarray(m.reshape(len(self.scale), (k + 1) * rows, k + 1))
+        return self.cache[key]
+
+    def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(j, h): span number and normalised position of parameters x (wrapped when periodic;
+        an open curve is extrapolated by its end spans, as scipy does)."""
+        if self.periodic:
+            x = np.mod(x, self.b) if self.a == 0.0 else self.a + np.mod(x - self.a, self.b - self.a)
+        j = np.searchsorted(self.inner, x, side="right")
+        return j, (x - self.left[j]) * self.scale[j]
+
+
+#: _EXPONENTS[nu, p] = max(p - nu, 0) and _FALLING[nu, p] = p! / (p - nu)! (0 for p < nu): the
+#: nu-th derivative of h^p is _FALLING[nu, p] h^_EXPONENTS[nu, p].
+_EXPONENTS = np.maximum(np.arange(16)[None, :] - np.arange(16)[:, None], 0).astype(np.float64)
+_FALLING = np.array([[float(np.prod(np.arange(p - nu + 1, p + 1))) if p >= nu else 0.0
+                      for p in range(16)] for nu in range(16)])
+
+
+def _evict_oldest(cache: dict) -> None:
+    """Drop a cache's oldest entry (tolerating another thread changing it meanwhile)."""
+    try:
+        cache.pop(next(iter(cache)), None)
+    except (StopIteration, RuntimeError):
+        pass
+
+
+def _knots(spline: BSpline) -> _Knots:
     entry = _cached(spline)
-    key = ("seeds", per_span, None if window is None else (float(window[0]), float(window[1])))
-    if key not in entry:
+    kd = entry.get("knots")
+    if kd is None:
+        t = spline.t
+        key = (t.tobytes(), spline.k, is_closed(spline))
+        kd = _KNOTS_CACHE.get(key)
+        if kd is None:
+            if len(_KNOTS_CACHE) >= _KNOTS_CACHE_SIZE:
+                _evict_oldest(_KNOTS_CACHE)
+            kd = _KNOTS_CACHE[key] = _Knots(t, spline.k, is_closed(spline))
+        entry["knots"] = kd
+    return kd
+
+
+def _power_form(spline: BSpline) -> tuple[_Knots, np.ndarray]:
+    """(knot data, P): P[j, p] (S, k+1, d) the p-th power coefficient (in h) of the curve on span j."""
+    entry = _cached(spline)
+    pf = entry.get("power")
+    if pf is None:
+        kd = _knots(spline)
+        c = np.asarray(spline.c, dtype=np.float64)
+        c2 = c.reshape(c.shape[0], -1)
+        pf = entry["power"] = (kd, np.matmul(kd.coef_t, c2[kd.index]))  # (S, k+1, d)
+    return pf
+
+
+def _table(spline: BSpline, rows: int) -> tuple[_Knots, np.ndarray]:
+    """(knot data, Q) with Q[j, p] (S, k+1, R * d), R >= rows, the coefficients of h^p in the
+    curve's derivatives 0..R-1 on span j (the chain rule's span scale folded in): derivatives
+    0..rows-1 at h are ``h^(0..k) @ Q[j][:, :rows * d]``, one gather and one product for all of
+    them. One table per curve (R = max(4, rows): what projection needs), cached."""
+    entry = _cached(spline)
+    tab = entry.get("table")
+    if tab is None or tab[2] < rows:
+        kd = _knots(spline)
+        k = kd.k
+        big = min(max(4, rows), k + 1)
+        c = np.asarray(spline.c, dtype=np.float64)
+        c2 = c.reshape(c.shape[0], -1)
+        s_count, d = len(kd.scale), c2.shape[1]
+        # Q[j, p, nu] = P[j, p + nu] (p + nu)! / p! scale_j^nu (zero for p + nu > k), with P the
+        # power form: linear in the span's k + 1 control points through a matrix of the knots
+        q = np.matmul(kd.derivative_map(big), c2[kd.index])  # (S, (k+1) big, d)
+        tab = entry["table"] = (kd, q.reshape(s_count, k + 1, big * d), big)
+    return tab[0], tab[1]
+
+
+def _power_rows(h: np.ndarray, k: int) -> np.ndarray:
+    """(N, k+1): h^0..h^k by repeated products (``h ** arange`` costs ~5x more)."""
+    hp = np.empty((k + 1, h.shape[0]))
+    hp[0] = 1.0
+    if k:
+        hp[1] = h
+    for p in range(2, k + 1):
+        np.multiply(hp[p - 1], h, out=hp[p])
+    return hp.T
+
+
+def _derivatives_at(spline: BSpline, x: np.ndarray, rows: int) -> np.ndarray:
+    """(N, rows, d): the curve and its first rows - 1 derivatives at parameters x (a 1D array)."""
+    k = spline.k
+    if rows > k + 1:  # derivatives beyond the degree vanish
+        out = np.zeros((len(x), rows, spline.c.shape[1] if spline.c.ndim > 1 else 1))
+        out[:, : k + 1] = _derivatives_at(spline, x, k + 1)
+        return out
+    kd, q = _table(spline, rows)
+    j, h = kd.locate(x)
+    hp = _power_rows(h, k)
+    d = spline.c.shape[1] if spline.c.ndim > 1 else 1
+    g = q[j] if q.shape[2] == rows * d else q[:, :, : rows * d][j]
+    out = np.matmul(hp[:, None, :], g)  # (N, 1, rows * d)
+    return out.reshape(len(x), rows, d)
+
+
+def _evaluate(spline: BSpline, x, nus=(0,)) -> np.ndarray:
+    """(len(nus), N, d): values (nu = 0) or nu-th derivatives of a curve at parameters x.
+
+    The same as ``spline(x, nu)`` for each nu (extrapolate True or periodic) to ~1e-13 relative,
+    by the cached power form (``_table``): a handful of array operations for all the derivatives
+    together, where each scipy call costs more than that and ``spline.derivative()`` builds a
+    new spline.
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    if tuple(nus) == (0,):  # values only: scipy's compiled evaluation is the faster
+        return np.asarray(spline(x)).reshape(1, len(x), -1)
+    rows = max(nus) + 1
+    out = _derivatives_at(spline, x, rows).transpose(1, 0, 2)
+    if tuple(nus) == tuple(range(rows)):
+        return out
+    return out[list(nus)]
+
+
+def _powers(h: np.ndarray, nu: int, k: int) -> np.ndarray:
+    """(N, k+1): d^nu/dh^nu of h^p, p = 0..k."""
+    out = np.zeros((h.shape[0], k + 1))
+    if nu <= k:
+        out[:, nu:] = _power_rows(h, k - nu) * _FALLING[nu, nu : k + 1]
+    return out
+
+
+def _local_basis(spline: BSpline, x, nu: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(first, values): the k + 1 nonzero basis functions (or their nu-th derivatives) at each x
+    are those of the padded coefficients ``first + 0..k``; values (N, k+1)."""
+    kd = _knots(spline)
+    j, h = kd.locate(np.asarray(x, dtype=np.float64).reshape(-1))
+    vals = np.matmul(kd.coef[j], _powers(h, nu, kd.k)[:, :, None])[:, :, 0]
+    if nu:
+        vals *= (kd.scale[j] ** nu)[:, None]
+    return j, vals
+
+
+def _seed_grid(spline: BSpline, per_span: int, window) -> tuple:
+    """(dense parameters, their largest spacing, basis matrix (M, n) there): they depend on the
+    knots alone, so they are cached with them; a curve's samples are then one product."""
+    kd = _knots(spline)
+    key = ("grid", per_span, window)
+    if key not in kd.cache:
         dense = _dense_parameters(spline, per_span, window)
-        samples = spline(dense)
-        entry[key] = (dense, samples, cKDTree(samples))
-    return entry[key]
+        dense.flags.writeable = False
+        first, vals = _local_basis(spline, _wrap(spline, dense))
+        cols = first[:, None] + np.arange(kd.k + 1)[None, :]
+        # sparse (M, n) over the padded coefficients, k + 1 entries a row: one product per curve
+        # (a gather of the k + 1 local coefficients per sample costs 5x more; a dense matrix
+        # grows as 16 n^2 and stays in the knots' cache)
+        basis = csr_matrix((vals.ravel(), cols.ravel(), np.arange(0, vals.size + 1, kd.k + 1)),
+                           shape=(len(dense), kd.n))
+        kd.cache[key] = (dense, float(np.max(np.diff(dense))), basis)
+    return kd.cache[key]
+
+
+def _seeds(spline: BSpline, per_span: int, window, *, tree: bool = True):
+    """[dense parameters, samples there, their KD-tree or None, largest spacing], cached per
+    curve; the tree is built only when asked for."""
+    entry = _cached(spline)
+    key = ("seeds", per_span, window)
+    seeds = entry.get(key)
+    if seeds is None:
+        dense, cap, basis = _seed_grid(spline, per_span, window)
+        c = np.asarray(spline.c, dtype=np.float64)
+        samples = basis @ c.reshape(c.shape[0], -1)
+        seeds = entry[key] = [dense, samples, None, cap]
+    if tree and seeds[2] is None:
+        seeds[2] = cKDTree(seeds[1])
+    return seeds
+
+
+def _nearest_seed(spline: BSpline, q: np.ndarray, per_span: int, window) -> tuple:
+    """(dense, samples, index of each point's nearest sample, largest spacing).
+
+    A curve's KD-tree is built on its second projection: the first (typically the only one, for
+    curves made and dropped in a loop) compares the points with every sample directly, which
+    costs about what building the tree and one query do (~0.17 ms for 50 points and 800 samples)
+    and keeps no tree. Both give the nearest sample (ties aside); the squared distances are
+    taken about the samples' mean, so the expansion |s|^2 - 2 q.s loses no digits to the
+    coordinates' offset.
+    """
+    entry = _cached(spline)
+    count_key = ("count", per_span, window)
+    count = entry.get(count_key, 0)
+    entry[count_key] = count + 1
+    dense, cap = _seed_grid(spline, per_span, window)[:2]
+    brute = count == 0 and len(q) * len(dense) <= _BRUTE_PAIRS
+    dense, samples, tree, cap = _seeds(spline, per_span, window, tree=not brute)
+    if brute:
+        nearest = _nearest_brute(samples, q)
+    else:
+        nearest = tree.query(q)[1]
+    return dense, samples, nearest, cap
+
+
+def _nearest_brute(samples: np.ndarray, q: np.ndarray) -> np.ndarray:
+    mid = samples.sum(axis=0) / len(samples)  # the mean, without np.mean's overhead
+    s = samples - mid
+    d2 = np.einsum("ij,ij->i", s, s)[None, :] - 2.0 * ((q - mid) @ s.T)
+    return np.argmin(d2, axis=1)
+
+
+#: Most (point, sample) pairs for which the first projection onto a curve compares them all
+#: instead of building the curve's KD-tree.
+_BRUTE_PAIRS = 200_000
 
 
 def project_points(
-    spline: BSpline, points, *, window=None, per_span: int = 16, iterations: int = 12
+    spline: BSpline, points, *, window=None, per_span: int = 16, iterations: int = 12,
+    initial=None,
 ) -> Projection:
-    """Closest points on a curve, vectorised: dense seeds from a KD-tree, then safeguarded Newton.
+    """Closest points on a curve, vectorised: the nearest of dense seeds, then a safeguarded
+    Newton-type iteration (Halley's: cubic convergence, 2-3 steps to 1e-13 of the domain).
 
     Parameters
     ----------
@@ -355,48 +814,134 @@ def project_points(
         Seeds per knot span. 16 keeps every seed within the basin of its Newton root on sections
         whose curvature varies by 1e3 between edge and side (tested against brute force).
     iterations : int
-        Newton steps; the step is clipped to one seed spacing so a bad seed cannot jump away.
+        Iteration steps at most; a step is clipped to one seed spacing so a bad seed cannot jump
+        away.
+    initial : (N,) float, optional
+        Start parameters, e.g. the feet of the same points on a slightly different curve or of
+        slightly moved points (the loops of registration and deformation). The seeds are found as
+        without it; where a start lies within one seed spacing of its point's nearest seed (the
+        same basin), the iteration starts there instead: 1-2 steps instead of 2-3. Ignored with
+        ``window``.
 
     Returns
     -------
     Projection
+        With ``tangent``, the curve's first derivative at the feet. The arrays are read-only:
+        the last few projections onto a curve are remembered (``_MEMO_SIZE``) and returned
+        again for the same points.
     """
     q = np.asarray(points, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != spline.c.shape[1]:
         raise ValueError(f"points must have shape (N, {spline.c.shape[1]}), got {q.shape}")
-    closed = is_closed(spline)
-    lo, hi = (window if window is not None else domain(spline))
-    dense, samples, tree = _seeds(spline, per_span, None if window is None else (lo, hi))
-    _, nearest = tree.query(q)
-    u = dense[nearest]
-    step_cap = np.max(np.diff(dense))
-    d1, d2 = _derivatives(spline)
+    win = None if window is None else (float(window[0]), float(window[1]))
+    # The same points are often projected onto the same curve twice (a deformation's residual,
+    # then the section's parameters; the driver's checks): the last few answers are kept.
+    memo = _cached(spline).setdefault("projections", {}) if len(q) <= _MEMO_POINTS else None
+    key = None
+    if memo is not None:
+        key = (q.tobytes(), q.shape, win, per_span, iterations)
+        hit = memo.get(key)
+        if hit is not None:
+            return hit
+    out = _project(spline, q, win, per_span, iterations, initial)
+    for a in (out.u, out.foot, out.distance, out.tangent):
+        a.flags.writeable = False
+    if memo is not None:
+        if len(memo) >= _MEMO_SIZE:
+            _evict_oldest(memo)
+        memo[key] = out
+    return out
+
+
+#: Projections remembered per curve (``project_points``), and the largest point set remembered.
+_MEMO_SIZE = 8
+_MEMO_POINTS = 4096
+
+
+def _project(spline: BSpline, q: np.ndarray, win, per_span: int, iterations: int,
+             initial) -> Projection:
+    kd, table = _table(spline, 4)
+    lo, hi = (win if win is not None else (kd.a, kd.b))
+    warm = initial is not None and win is None
+    u0 = None
+    if warm:
+        u0 = np.asarray(initial, dtype=np.float64).reshape(-1)
+        if u0.shape != (len(q),):
+            raise ValueError(f"initial must have shape ({len(q)},), got {u0.shape}")
+    dense, samples, nearest, step_cap = _nearest_seed(spline, q, per_span, win)
+    u, foot, tangent, dist = _closest(kd, table, q, dense[nearest], samples[nearest], step_cap,
+                                      lo, hi, win is not None, u0, iterations)[:4]
+    return Projection(u=u, foot=foot, distance=dist, tangent=tangent)
+
+
+def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
+             seed_foot: np.ndarray, step_cap: float, lo: float, hi: float, windowed: bool,
+             u0, iterations: int):
+    """The iteration of ``project_points`` from given seeds: (u, foot, tangent, distance, span,
+    h), span and h those of u for the curve's spans (None where the seed was kept)."""
+    closed = kd.periodic
+    u = seed_u
+    if u0 is not None:
+        # Start from the given parameters where they lie in the nearest seed's cell: the same
+        # basin, so the same root as from the seed, in fewer steps.
+        off = u0 - u
+        if closed:
+            period = hi - lo
+            off -= period * np.round(off / period)
+        u = np.where(np.abs(off) <= step_cap, u + off, u)
+    clip = windowed or not closed
+    tol = 1e-13 * (hi - lo)
+    n, k, d = len(q), kd.k, q.shape[1]
+    converged = False
     for _ in range(iterations):
-        r = spline(u) - q
-        p1 = d1(u)
-        p2 = d2(u)
-        f = np.einsum("ij,ij->i", r, p1)
-        df = np.einsum("ij,ij->i", p1, p1) + np.einsum("ij,ij->i", r, p2)
-        step = np.where(df > 0, -f / np.where(df > 0, df, 1.0), -np.sign(f) * step_cap)
-        step = np.clip(step, -step_cap, step_cap)
-        new = u + step
-        if window is not None or not closed:
-            new = np.clip(new, lo, hi)
-        u = new
-        if np.max(np.abs(step)) < 1e-13 * (hi - lo):
+        # Halley's iteration on f(u) = (p - q) . p' (cubic convergence: 2-3 steps from a seed
+        # where Newton takes 4-5), the same safeguards as Newton: a step never longer than one
+        # seed spacing, and Newton's step where Halley's would not go the same way.
+        j, h = kd.locate(u)
+        v = np.matmul(_power_rows(h, k)[:, None, :], table[j]).reshape(n, -1, d)  # p and 3 derivatives
+        r = v[:, 0] - q
+        rv = np.einsum("nd,nmd->mn", r, v[:, 1:4])  # r with the 1st, 2nd, 3rd derivative
+        pv = np.einsum("nd,nmd->mn", v[:, 1], v[:, 1:3])  # the 1st with the 1st and 2nd
+        f = rv[0]
+        df = pv[0] + rv[1]
+        d2f = 3.0 * pv[1] + rv[2]
+        den = 2.0 * df * df - f * d2f
+        if (df > 0).all() and (den > 0).all():
+            step = -2.0 * f * df / den  # then of Newton's sign, -f / df
+        else:
+            ok = df > 0
+            newton = np.where(ok, -f / np.where(ok, df, 1.0), -np.sign(f) * step_cap)
+            step = np.where(ok & (den > 0), -2.0 * f * df / np.where(den > 0, den, 1.0), newton)
+            step = np.where(step * newton > 0, step, newton)
+        np.clip(step, -step_cap, step_cap, out=step)
+        if np.abs(step).max() < tol:
+            # converged: the step would move u by < 1e-13 of the domain, p(u) and p'(u) are at
+            # hand (the result differs from taking the step by ~1e-11 mm)
+            converged = True
             break
-    foot = spline(u)
-    dist = np.linalg.norm(foot - q, axis=1)
+        u = u + step
+        if clip:
+            np.clip(u, lo, hi, out=u)
+    if not converged:
+        j, h = kd.locate(u)
+        v = np.matmul(_power_rows(h, k)[:, None, :], table[j][:, :, : 2 * d]).reshape(n, 2, d)
+    foot, tangent = v[:, 0], v[:, 1]
+    rel = foot - q
+    dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
     # Newton never returns something worse than its seed.
-    seed_dist = np.linalg.norm(samples[nearest] - q, axis=1)
+    rel = seed_foot - q
+    seed_dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
     worse = seed_dist < dist
-    if np.any(worse):
-        u = np.where(worse, dense[nearest], u)
-        foot = np.where(worse[:, None], samples[nearest], foot)
+    if worse.any():
+        u = np.where(worse, seed_u, u)
+        foot = np.where(worse[:, None], seed_foot, foot)
         dist = np.where(worse, seed_dist, dist)
-    if closed:
-        u = _wrap(spline, u)
-    return Projection(u=u, foot=foot, distance=dist)
+        jj, hh = kd.locate(u)
+        tangent = np.matmul(_power_rows(hh, k)[:, None, :], table[jj][:, :, d : 2 * d])[:, 0]
+        j, h = None, None
+    if closed:  # feet in the domain (a window may run over the period end)
+        u = kd.a + np.mod(u - kd.a, kd.b - kd.a)
+    return u, foot, tangent, dist, j, h
 
 
 def _span_lengths(spline: BSpline) -> tuple[np.ndarray, np.ndarray]:
@@ -407,7 +952,7 @@ def _span_lengths(spline: BSpline) -> tuple[np.ndarray, np.ndarray]:
     half = np.diff(knots) / 2
     mid = (knots[:-1] + knots[1:]) / 2
     x = mid[:, None] + half[:, None] * _GL_X[None, :]
-    speed = np.linalg.norm(spline.derivative(1)(x.ravel()), axis=1).reshape(x.shape)
+    speed = np.linalg.norm(_evaluate(spline, x.ravel(), (1,))[0], axis=1).reshape(x.shape)
     return knots, (speed * _GL_W[None, :]).sum(axis=1) * half
 
 
@@ -421,7 +966,7 @@ def arc_length(spline: BSpline, a: float | None = None, b: float | None = None) 
     grid = np.linspace(a, b, 65)
     half = np.diff(grid) / 2
     x = (grid[:-1] + grid[1:])[:, None] / 2 + half[:, None] * _GL_X[None, :]
-    speed = np.linalg.norm(spline.derivative(1)(x.ravel()), axis=1).reshape(x.shape)
+    speed = np.linalg.norm(_evaluate(spline, x.ravel(), (1,))[0], axis=1).reshape(x.shape)
     return float(((speed * _GL_W[None, :]).sum(axis=1) * half).sum())
 
 
@@ -432,7 +977,7 @@ def arc_length_table(spline: BSpline, per_span: int = 8) -> tuple[np.ndarray, np
     u = _dense_parameters(spline, per_span)
     half = np.diff(u) / 2
     x = (u[:-1] + u[1:])[:, None] / 2 + half[:, None] * _GL_X[None, :]
-    speed = np.linalg.norm(spline.derivative(1)(x.ravel()), axis=1).reshape(x.shape)
+    speed = np.linalg.norm(_evaluate(spline, x.ravel(), (1,))[0], axis=1).reshape(x.shape)
     seg = (speed * _GL_W[None, :]).sum(axis=1) * half
     return u, np.concatenate([[0.0], np.cumsum(seg)])
 
@@ -458,16 +1003,17 @@ def sample_arc_length(spline: BSpline, n: int) -> tuple[np.ndarray, np.ndarray]:
         s = np.linspace(0.0, total, n)
     u = np.interp(s, table_s, table_u)
     # Two Newton steps on s(u) = target: the table is piecewise linear in between.
-    d1 = spline.derivative(1)
+    x4, w4 = _GL4
     for _ in range(2):
         idx = np.clip(np.searchsorted(table_u, u, side="right") - 1, 0, len(table_u) - 2)
         base = table_u[idx]
         # length from the table node to u, by 4-point Gauss-Legendre
-        x4, w4 = np.polynomial.legendre.leggauss(4)
         half = (u - base) / 2
         xs = (u + base)[:, None] / 2 + half[:, None] * x4[None, :]
-        sp = np.linalg.norm(d1(xs.ravel()), axis=1).reshape(xs.shape)
+        # the speeds at the quadrature nodes and at u in one evaluation
+        d1 = _evaluate(spline, np.concatenate([xs.ravel(), u]), (1,))[0]
+        sp = np.linalg.norm(d1[: xs.size], axis=1).reshape(xs.shape)
         s_now = table_s[idx] + (sp * w4).sum(axis=1) * half
-        speed = np.linalg.norm(d1(u), axis=1)
+        speed = np.linalg.norm(d1[xs.size :], axis=1)
         u = u - (s_now - s) / speed
-    return u, spline(u)
+    return u, _evaluate(spline, u)[0]

@@ -45,9 +45,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
-from bladerepair.bspline import project_points
+from bladerepair.bspline import _evaluate, project_points
 from bladerepair.errors import FitError, InputError
 from bladerepair.section import (
+    EDGE_SHAPE_KEY,
     LEADING_EDGE,
     SUCTION,
     TRAILING_EDGE,
@@ -68,6 +69,10 @@ __all__ = ["Features", "point_features", "section_features"]
 #: tested against: enough to seed Newton's method inside its basin; the result is then exact.
 _SCAN_CONTACTS = 65
 _SCAN_SAMPLES = 1024
+_SCAN_U = np.linspace(0.0, 1.0, _SCAN_SAMPLES, endpoint=False)
+_SCAN_U.flags.writeable = False
+#: Contacts per block of the disc scan (blocks of 16 x 1024 doubles stay in the cache).
+_DISC_BLOCK = 16
 #: With a gap, the scanned discs this many steps either side of the thickest must touch sampled
 #: stretches only (5 % of the suction side each way).
 _MAX_NEIGHBOURS = 3
@@ -158,9 +163,9 @@ class Features:
 
 def _inward(curve: BSpline, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points and inward unit normals (left of the counter-clockwise tangent)."""
-    d1 = curve(u, 1)
+    p, d1 = _evaluate(curve, u, (0, 1))
     t = d1 / np.linalg.norm(d1, axis=1, keepdims=True)
-    return curve(u), np.column_stack([-t[:, 1], t[:, 0]])
+    return p, np.column_stack([-t[:, 1], t[:, 0]])
 
 
 def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray):
@@ -171,11 +176,18 @@ def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray)
     radii (parabola-refined in the sample index), centres and the parameter of the other contact.
     """
     p, n = _inward(curve, u)
-    rel = q[None, :, :] - p[:, None, :]
-    num = np.einsum("ijk,ijk->ij", rel, rel)
-    den = 2.0 * np.einsum("ijk,ik->ij", rel, n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rho = np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
+    # (contacts, samples) one coordinate at a time and a few contacts at a time: the same sums
+    # as einsum over a (contacts, samples, 2) array, bit for bit, 3x faster (cache-sized blocks)
+    qx, qy = q[:, 0], q[:, 1]
+    rho = np.empty((len(u), len(q)))
+    for a in range(0, len(u), _DISC_BLOCK):
+        b = slice(a, a + _DISC_BLOCK)
+        dx = qx[None, :] - p[b, None, 0]
+        dy = qy[None, :] - p[b, None, 1]
+        num = dx * dx + dy * dy
+        den = 2.0 * (dx * n[b, None, 0] + dy * n[b, None, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho[b] = np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
     j = np.argmin(rho, axis=1)
     rows = np.arange(len(u))
     nq = len(q)
@@ -190,21 +202,37 @@ def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray)
 
 def _double_normal(curve: BSpline, u1: float, u2: float) -> tuple[np.ndarray, bool]:
     """Newton's method for a double normal: (p1 - p2) . p1' = (p1 - p2) . p2' = 0."""
-    x = np.array([u1, u2], dtype=np.float64)
+    # Two unknowns: the 2 x 2 Newton system in Python floats (LU with partial pivoting, as
+    # LAPACK), the curve's values and derivatives at both parameters in one evaluation.
+    x0, x1 = float(u1), float(u2)
+    s0 = s1 = math.inf
     for _ in range(30):
-        p, d1, d2 = curve(x), curve(x, 1), curve(x, 2)
-        w = p[0] - p[1]
-        g = np.array([w @ d1[0], w @ d1[1]])
-        jac = np.array([[d1[0] @ d1[0] + w @ d2[0], -d1[1] @ d1[0]],
-                        [d1[0] @ d1[1], -d1[1] @ d1[1] + w @ d2[1]]])
-        try:
-            step = np.linalg.solve(jac, -g)
-        except np.linalg.LinAlgError:
-            return x, False
-        x = x + np.clip(step, -0.01, 0.01)
-        if np.max(np.abs(step)) < 1e-14:
-            return np.mod(x, 1.0), True
-    return np.mod(x, 1.0), bool(np.max(np.abs(step)) < 1e-10)
+        (pa, da, ea), (pb, db, eb) = _evaluate(curve, np.array([x0, x1]), (0, 1, 2)).transpose(1, 0, 2).tolist()
+        wx, wy = pa[0] - pb[0], pa[1] - pb[1]
+        g0, g1 = wx * da[0] + wy * da[1], wx * db[0] + wy * db[1]
+        cross = da[0] * db[0] + da[1] * db[1]
+        a00, a01 = da[0] * da[0] + da[1] * da[1] + wx * ea[0] + wy * ea[1], -cross
+        a10, a11 = cross, -(db[0] * db[0] + db[1] * db[1]) + wx * eb[0] + wy * eb[1]
+        r0, r1 = -g0, -g1
+        if abs(a10) > abs(a00):  # pivot
+            a00, a01, a10, a11, r0, r1 = a10, a11, a00, a01, r1, r0
+        if a00 == 0.0:
+            return np.array([x0, x1]), False
+        f = a10 / a00
+        a11 -= f * a01
+        r1 -= f * r0
+        if a11 == 0.0:
+            return np.array([x0, x1]), False
+        s1 = r1 / a11
+        s0 = (r0 - a01 * s1) / a00
+        n0 = x0 + min(max(s0, -0.01), 0.01)
+        n1 = x1 + min(max(s1, -0.01), 0.01)
+        if max(abs(s0), abs(s1)) < 1e-14:
+            return np.mod(np.array([n0, n1]), 1.0), True
+        if n0 == x0 and n1 == x1:  # a fixed point in floating point: every further step is this
+            break
+        x0, x1 = n0, n1
+    return np.mod(np.array([x0, x1]), 1.0), bool(max(abs(s0), abs(s1)) < 1e-10)
 
 
 def _in_intervals(u, intervals) -> np.ndarray:
@@ -225,26 +253,37 @@ def _area_centroid(curve: BSpline) -> tuple[float, np.ndarray]:
     half = np.diff(knots) / 2
     x = ((knots[:-1] + knots[1:]) / 2)[:, None] + half[:, None] * _GL_X[None, :]
     w = (half[:, None] * _GL_W[None, :]).ravel()
-    p, d = curve(x.ravel()), curve(x.ravel(), 1)
+    p, d = _evaluate(curve, x.ravel(), (0, 1))
     area = 0.5 * float(np.sum(w * (p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0])))
     cx = float(np.sum(w * p[:, 0] ** 2 * d[:, 1])) / (2 * area)
     cy = -float(np.sum(w * p[:, 1] ** 2 * d[:, 0])) / (2 * area)
     return area, np.array([cx, cy])
 
 
-def _extent(curve: BSpline, direction: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """(min, max) of curve(u) . direction and the two parameters, Newton-refined from samples."""
-    u = np.linspace(0.0, 1.0, 4096, endpoint=False)
-    proj = curve(u) @ direction
+def _extent(curve: BSpline, direction: np.ndarray, samples=None) -> tuple[float, float, np.ndarray]:
+    """(min, max) of curve(u) . direction and the two parameters, Newton-refined from samples.
+
+    ``samples``: the curve at ``_SCAN_U`` (the disc scan's samples). They only seed Newton,
+    which then finds the extremes to round-off: seeded from these 1024 samples or from 4096, 512
+    or 256 the extents of all sections of the bench cases agree to 1e-14 mm, so the scan's
+    samples serve (the 4096 evaluations this took before were a third of the features' cost).
+    """
+    u = _SCAN_U
+    if samples is None:
+        samples = _evaluate(curve, u)[0]
+    proj = samples @ direction
     x = u[[int(np.argmin(proj)), int(np.argmax(proj))]]
     for _ in range(20):
-        g, dg = curve(x, 1) @ direction, curve(x, 2) @ direction
+        d = _evaluate(curve, x, (1, 2)) @ direction
+        g, dg = d[0], d[1]
         step = np.where(dg != 0, -g / np.where(dg != 0, dg, 1.0), 0.0)
-        x = x + np.clip(step, -1e-3, 1e-3)
-        if np.max(np.abs(step)) < 1e-15:
+        new = x + np.clip(step, -1e-3, 1e-3)
+        done = np.array_equal(new, x)  # a fixed point in floating point: the rest repeats it
+        x = new
+        if done or np.max(np.abs(step)) < 1e-15:
             break
     x = np.mod(x, 1.0)
-    values = curve(x) @ direction
+    values = _evaluate(curve, x)[0] @ direction
     return float(values[0]), float(values[1]), x
 
 
@@ -257,23 +296,32 @@ def _edge(section: Section, name: str, gap_intervals) -> tuple[np.ndarray, float
                    for a, b in gap_intervals for x in (a, b) for y in (lo, hi))
     if len(sites) < 3 or touching or np.any(_in_intervals(np.linspace(lo, hi, 64), gap_intervals)):
         return None
-    pts = section.evaluate(sites)
-    try:
-        shape = edge_shape(pts)
-    except FitError:
-        return None
+    # the conic the fit found for this edge's points (section._split), else fitted here
+    shape = section._parts.get((EDGE_SHAPE_KEY, name))
+    pts = None
+    if shape is None:
+        pts = section.evaluate(sites)
+        try:
+            shape = edge_shape(pts)
+        except FitError:
+            return None
     if isinstance(shape, Circle):
         return np.asarray(shape.center), shape.radius, "circle"
+    if pts is None:
+        pts = section.evaluate(sites)
     mid = section.evaluate(np.array([(lo + hi) / 2]))[0]
     tip = pts[int(np.argmax(np.linalg.norm(pts - shape.center, axis=1)))] if len(pts) else mid
     return np.asarray(shape.center), _across(shape, tip), "ellipse"
 
 
-def _max_thickness(section: Section, gap_intervals):
-    """(diameter, centre, direction, camber line or None) or None when not determined."""
+def _max_thickness(section: Section, gap_intervals, q=None):
+    """(diameter, centre, direction, camber line or None) or None when not determined.
+
+    ``q``: the curve at ``_SCAN_U``, when already evaluated."""
     curve = section.curve
-    uq = np.linspace(0.0, 1.0, _SCAN_SAMPLES, endpoint=False)
-    q = curve(uq)
+    uq = _SCAN_U
+    if q is None:
+        q = _evaluate(curve, uq)[0]
     lo, hi = section.part_range(SUCTION)
     us = np.linspace(lo, hi, _SCAN_CONTACTS)
     radius, centres, other = _tangent_discs(curve, np.mod(us, 1.0), q, uq)
@@ -292,7 +340,7 @@ def _max_thickness(section: Section, gap_intervals):
         if i < _MAX_NEIGHBOURS or i > len(us) - 1 - _MAX_NEIGHBOURS or not near.all():
             return None
     x, converged = _double_normal(curve, float(np.mod(us[i], 1.0)), float(other[i]))
-    p = curve(x)
+    p = _evaluate(curve, x)[0]
     diameter = float(np.linalg.norm(p[0] - p[1]))
     centre = (p[0] + p[1]) / 2
     # a double normal is the largest inscribed circle only if no point of the curve is nearer
@@ -301,7 +349,7 @@ def _max_thickness(section: Section, gap_intervals):
     if not converged or nearest < 0.5 * diameter * (1 - 1e-7) or diameter < 2 * radius[i] * (1 - 1e-3):
         centre, diameter = centres[i], 2 * float(radius[i])
         x = np.array([np.mod(us[i], 1.0), other[i]])
-        p = curve(x)
+        p = _evaluate(curve, x)[0]
     if np.any(_in_intervals(x, gap_intervals)):
         return None
     # pressure -> suction: x[0] was scanned on the suction side
@@ -313,6 +361,7 @@ def _max_thickness(section: Section, gap_intervals):
 
 
 def _features(section: Section, gap_intervals) -> Features:
+    scan = _evaluate(section.curve, _SCAN_U)[0]  # the disc scan's samples, seeds of the extent too
     le = _edge(section, LEADING_EDGE, gap_intervals)
     te = _edge(section, TRAILING_EDGE, gap_intervals)
     out = {}
@@ -322,12 +371,12 @@ def _features(section: Section, gap_intervals) -> Features:
         out.update(te_center=te[0], te_radius=te[1], te_shape=te[2])
     if le is not None and te is not None and np.linalg.norm(te[0] - le[0]) > 0:
         direction = (te[0] - le[0]) / np.linalg.norm(te[0] - le[0])
-        lo, hi, at = _extent(section.curve, direction)
+        lo, hi, at = _extent(section.curve, direction, scan)
         if not np.any(_in_intervals(at, gap_intervals)):
             out.update(chord_length=hi - lo)
         out.update(chord_direction=direction,
                    stagger_deg=math.degrees(math.atan2(direction[1], direction[0])))
-    thickness = _max_thickness(section, gap_intervals)
+    thickness = _max_thickness(section, gap_intervals, scan)
     if thickness is not None:
         out.update(max_thickness=thickness[0], max_thickness_center=thickness[1],
                    max_thickness_direction=thickness[2], camber_line=thickness[3])
@@ -382,7 +431,19 @@ def section_features(section: Section, *, gaps=None) -> Features:
     """
     if not isinstance(section, Section):
         raise InputError(f"section_features needs a Section, got {type(section).__name__}")
-    return _features(section, _gap_intervals(section, gaps))
+    intervals = _gap_intervals(section, gaps)
+    if intervals:
+        return _features(section, intervals)
+    # An intact section's features are asked for several times (the reference of a chain, the
+    # height prior's noses, sections.json): kept with the section, which is immutable.
+    cached = section._parts.get(_FEATURES_KEY)
+    if cached is None:
+        cached = section._parts[_FEATURES_KEY] = _features(section, intervals)
+    return cached
+
+
+#: Key of the features in a Section's cache (a tuple: never a part name).
+_FEATURES_KEY = ("features",)
 
 
 def point_features(points2, gaps=None, *, leading_edge_near=None, exponent: float = 0.5) -> Features:
@@ -416,10 +477,20 @@ def point_features(points2, gaps=None, *, leading_edge_near=None, exponent: floa
     p = _as_points2(points2, "points2")
     if len(p) < 10:
         raise InputError(f"a section needs at least 10 points, got {len(p)}")
-    gaps = find_gaps(p) if gaps is None else [(int(i), int(j)) for i, j in gaps]
     spine = _spine(p)
     t, _, _ = _camber_coordinates(p, spine)
-    section, shift = _split(p, t, height=0.0, exponent=exponent,
+    return _point_features(p, gaps, t, leading_edge_near=leading_edge_near, exponent=exponent)
+
+
+def _point_features(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=None,
+                    exponent: float = 0.5) -> Features:
+    """``point_features`` with the points' camber coordinate t already known (the ordering
+    computes it: ``section._order``), so the spine is not fitted a second time."""
+    p = _as_points2(p, "points2")
+    if len(p) < 10:
+        raise InputError(f"a section needs at least 10 points, got {len(p)}")
+    gaps = find_gaps(p) if gaps is None else [(int(i), int(j)) for i, j in gaps]
+    section, shift = _split(p, np.asarray(t, dtype=np.float64), height=0.0, exponent=exponent,
                             leading_edge_near=leading_edge_near, gaps=gaps)
     m = len(p)
     shifted = [((i - shift) % m, (j - shift) % m) for i, j in gaps]

@@ -332,7 +332,8 @@ def _kept(distance: np.ndarray, trim: float | None) -> np.ndarray:
 
 
 def _rms(distance: np.ndarray, keep: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(distance[keep] ** 2)))
+    d = distance[keep]
+    return float(np.sqrt(np.dot(d, d) / len(d)))
 
 
 def precise_register(
@@ -394,7 +395,6 @@ def precise_register(
     # Re-orthonormalise so that round-off in R0 cannot accumulate.
     rotation = rotation_matrix(_angle_of(rotation))
 
-    tangent = curve.derivative(1)
     x = (q - translation) @ rotation
     proj = project_points(curve, x)
     keep = _kept(proj.distance, trim)
@@ -407,12 +407,12 @@ def precise_register(
             # The paper's step 3: the rigid motion of the point pairs (foot -> measured point).
             new_r, new_t = _kabsch(proj.foot[keep], q[keep])
             new_x = (q - new_t) @ new_r
-            new_proj = project_points(curve, new_x)
+            new_proj = project_points(curve, new_x, initial=proj.u)
             new_keep = _kept(new_proj.distance, trim)
             new_rms = _rms(new_proj.distance, new_keep)
         else:
             new_r, new_t, new_x, new_proj, new_keep, new_rms = _gauss_newton_step(
-                curve, tangent, x, proj, keep, rotation, translation, trim
+                curve, x, proj, keep, rotation, translation, trim
             )
         if new_rms > rms:
             # The error stopped falling (paper 5.2, step 2): at the floor of noise or round-off.
@@ -430,17 +430,21 @@ def precise_register(
     )
 
 
-def _gauss_newton_step(curve, tangent, x, proj, keep, rotation, translation, trim):
-    """One point-to-line Gauss-Newton step with step halving; returns the new state."""
-    t = tangent(proj.u)
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
-    n = np.c_[t[:, 1], -t[:, 0]]
+def _gauss_newton_step(curve, x, proj, keep, rotation, translation, trim):
+    """One point-to-line Gauss-Newton step with step halving; returns the new state.
+
+    The trial projections start from the current feet (``project_points(initial=...)``) where
+    those lie in the basin of the nearest seed: the points move by a small rigid step, so the
+    iteration needs 1-2 steps instead of 3-4 from the seeds, to the same feet.
+    """
+    t = proj.tangent / np.linalg.norm(proj.tangent, axis=1, keepdims=True)
+    n = np.column_stack([t[:, 1], -t[:, 0]])
     # Measured points in the reference frame move by x -> Rot(a) (x - c) + c + b; the rotation
     # centre c is their centroid, which keeps the angle and the shift uncorrelated.
-    c = x[keep].mean(axis=0)
+    c = x[keep].sum(axis=0) / len(keep)
     rel = x - c
-    jx = np.c_[-rel[:, 1], rel[:, 0]]  # d/da of Rot(a) rel at a = 0
-    a_mat = np.c_[np.einsum("ij,ij->i", n, jx), n][keep]
+    jx = np.column_stack([-rel[:, 1], rel[:, 0]])  # d/da of Rot(a) rel at a = 0
+    a_mat = np.column_stack([np.einsum("ij,ij->i", n, jx), n])[keep]
     resid = np.einsum("ij,ij->i", n, x - proj.foot)[keep]
     sol, *_ = np.linalg.lstsq(a_mat, -resid, rcond=None)
     rms = _rms(proj.distance, keep)
@@ -452,7 +456,7 @@ def _gauss_newton_step(curve, tangent, x, proj, keep, rotation, translation, tri
         # reference -> measured: q = R (inc^T (x_new - c - b) + c) + T
         new_r = rotation @ inc.T
         new_t = translation + rotation @ (c - inc.T @ (c + scale * sol[1:]))
-        new_proj = project_points(curve, new_x)
+        new_proj = project_points(curve, new_x, initial=proj.u)
         new_keep = _kept(new_proj.distance, trim)
         new_rms = _rms(new_proj.distance, new_keep)
         if new_rms <= rms:
@@ -578,12 +582,13 @@ def matched_translation(
     q = _as_points2(points2, "points2")
     r = np.asarray(rotation, dtype=np.float64)
     t = np.asarray(translation, dtype=np.float64).reshape(2)
-    tangent = curve.derivative(1)
+    feet = None
     for _ in range(iterations):
         x = (q - t) @ r
-        proj = project_points(curve, x)
-        d = tangent(proj.u)
-        n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1, keepdims=True)
+        proj = project_points(curve, x, initial=feet)  # from the last feet (see _gauss_newton_step)
+        feet = proj.u
+        d = proj.tangent
+        n = np.column_stack([d[:, 1], -d[:, 0]]) / np.linalg.norm(d, axis=1, keepdims=True)
         resid = np.einsum("ij,ij->i", n, x - proj.foot)
         # x = R^T (q - T): a step dT moves x by -R^T dT, the residual by -(R n) . dT
         step, *_ = np.linalg.lstsq(n @ r.T, resid, rcond=None)

@@ -28,10 +28,18 @@ from bladerepair import bspline
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import BladeRepairError, InputError, RegistrationError
-from bladerepair.features import point_features, section_features
+from bladerepair.features import _point_features, section_features
 from bladerepair.io.measurement import Measurement
 from bladerepair.registration import register
-from bladerepair.section import Frame, Section, find_gaps, fit_section, order_points
+from bladerepair.section import (
+    Frame,
+    Section,
+    _as_points2,
+    _fit_ordered,
+    _order,
+    find_gaps,
+    fit_section,
+)
 from bladerepair.tolerances import Tolerances
 
 __all__ = ["RepairResult", "SectionRepair", "detect_defective", "repair_blade"]
@@ -220,8 +228,9 @@ def _chain(references: Section, band_points, band_features, *, mode, tol):
             moved = reg.apply_curve(ref.curve)
         result = deform(moved, pts, mode=mode, tol=tol)
         ref = ref.with_curve(result.curve, points=pts)
-        ref_feat = section_features(ref)
         out.append((ref, reg, result))
+        if len(out) < len(band_points):  # the next section's reference (none after the last)
+            ref_feat = section_features(ref)
     return out
 
 
@@ -244,17 +253,21 @@ def _noses(section: Section) -> tuple[float, float]:
     n = 4000
     u = np.arange(n) / n
     along = curve(u) @ d
-    d1, d2 = curve.derivative(1), curve.derivative(2)
-    out = []
-    for x in (u[int(np.argmin(along))], u[int(np.argmax(along))]):
-        for _ in range(10):
-            g, h = float(d1(x % 1.0) @ d), float(d2(x % 1.0) @ d)
-            step = float(np.clip(-g / h, -1.0 / n, 1.0 / n)) if h != 0 else 0.0
-            x += step
-            if abs(step) < 1e-14:
-                break
-        out.append(x % 1.0)
-    return out[0], out[1]
+    # both noses' Newton iterations side by side (each stops on its own step), the curve's first
+    # and second derivatives at both in one evaluation
+    x = [float(u[int(np.argmin(along))]), float(u[int(np.argmax(along))])]
+    active = [True, True]
+    for _ in range(10):
+        der = (bspline._evaluate(curve, np.mod(x, 1.0), (1, 2)) @ d).tolist()
+        for i in (0, 1):
+            if active[i]:
+                g, h = der[0][i], der[1][i]
+                step = min(max(-g / h, -1.0 / n), 1.0 / n) if h != 0 else 0.0
+                x[i] += step
+                active[i] = abs(step) >= 1e-14
+        if not any(active):
+            break
+    return x[0] % 1.0, x[1] % 1.0
 
 
 class _HeightPrior:
@@ -298,19 +311,81 @@ class _HeightPrior:
         return bspline.interpolate_closed(np.einsum("s,snd->nd", w, self.samples))
 
 
+#: Largest turning of the tangent between two fill points (rad): the fill follows an edge arc
+#: however small its radius (see :func:`_prior_fill`).
+FILL_ANGLE = np.radians(5.0)
+#: Measured points on each side of a gap whose offsets from the prior fit its trend across the gap.
+TREND_POINTS = 6
+#: Measured points next to each end of a gap held out to choose the trend (cross-validation).
+TREND_HOLDOUT = 3
+
+
+def _unit_normals(curve, u: np.ndarray) -> np.ndarray:
+    d1 = curve(np.mod(u, 1.0), 1)
+    return np.column_stack([d1[:, 1], -d1[:, 0]]) / np.linalg.norm(d1, axis=1)[:, None]
+
+
+def _arc_table(curve, lo: float, hi: float, n: int = 8001):
+    """(u grid, cumulative arc length) of a closed curve from ``lo`` to ``hi`` (hi > lo, unwrapped)."""
+    grid = np.linspace(lo, hi, n)
+    speed = np.linalg.norm(curve(np.mod(grid, 1.0), 1), axis=1)
+    return grid, np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+
+
+def _offset_trend(prior, points, feet, i: int, j: int):
+    """The measured points' normal offsets from ``prior`` carried across the gap between points
+    ``i`` and ``j``, as a function of the prior's parameter; None where the prior is kept as is.
+
+    The prior (the intact sections' height trend) is off the true section by a field that is
+    smooth along the curve, and the sound stretch either side of the gap samples it. A cubic in
+    arc length through the offsets of :data:`TREND_POINTS` points on each side predicts it in the
+    gap -- or amplifies noise and the field's own wiggles: which one is decided by the data.
+    :data:`TREND_HOLDOUT` points next to each gap end are hidden, predicted by the cubic through
+    the points beyond them and by the bare prior (offset 0), and the cubic is used only if it
+    predicts them better. Measured (``bench/bench_repair.py``, 6-section bands, l / l0 = 3.5,
+    1 µm noise): the cubic was chosen on the fan, whose prior is 5-11 µm off in the gap, and
+    brought its largest gap error from 4.5 / 10.9 to 3.3 / 3.6 µm (pressure / suction); on the
+    compressor and turbine, where the prior is within 3-4 µm, the holdout kept the prior in
+    all but one of 36 sections. Always using the cubic was worse there (3.5 -> 5.3 µm); a
+    straight line between the gap ends, worse on four presets of six.
+    """
+    k, hold, m = TREND_POINTS, TREND_HOLDOUT, len(points)
+    side = k + hold + 1
+    if m < 2 * side + 2:
+        return None
+    span = (j - i) % m  # 1 for a gap between neighbours in the closed order
+    idx = np.arange(i - side + 1, i + span + side) % m
+    idx = np.r_[idx[:side], idx[-side:]]
+    start = feet[idx[0]]
+    u = start + (feet[idx] - start) % 1.0
+    if np.any(np.diff(u) <= 0):
+        return None
+    grid, cum = _arc_table(prior, start, u[-1])
+    t = np.interp(u, grid, cum)
+    off = np.einsum("ij,ij->i", points[idx] - prior(np.mod(u, 1.0)), _unit_normals(prior, u))
+    near = np.r_[side - hold:side + hold]  # the held-out points, next to the gap ends
+    far = np.r_[:side - hold, side + hold:2 * side]
+    cubic = np.polynomial.Polynomial.fit(t[far], off[far], 3)
+    if np.mean((cubic(t[near]) - off[near]) ** 2) >= np.mean(off[near] ** 2):
+        return None
+    used = np.r_[hold:2 * side - hold]  # the points nearest the gap, held-out ones included
+    trend = np.polynomial.Polynomial.fit(t[used], off[used], 3)
+    return lambda uu: trend(np.interp(start + (uu - start) % 1.0, grid, cum))
+
+
 def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DENSITY,
                 neighbours: int = 4) -> np.ndarray:
-    """Points of ``prior`` in each gap of the ordered measured ``points``, equally spaced in arc
-    length at ``density`` times the measured spacing next to the gap (the median of the
-    ``neighbours`` spacings on each side).
+    """Points of ``prior`` in each gap of the ordered measured ``points``, corrected by the
+    measured points' offset trend (:func:`_offset_trend`).
 
-    Measured on the three presets (leading-edge, suction and pressure defects, 5 mm): the
-    interpolation through measured + fill points is as close to the design in the gap as the
-    prior itself at density 3 (3-5 µm on the compressor and turbine, 21 µm on the fan's elliptic
-    leading edge, where the prior inherits the intact sections' own 19 µm fit error there);
-    density 1 leaves the leading edge of the compressor (0.2 mm radius) under-sampled, 37 µm;
-    density 2, 5-6 µm. Adding the measured points' normal offsets from the prior (interpolated
-    across the gap) to the fill was measured too: no better.
+    Spacing: ``density`` fill points per measured spacing next to the gap (the median of the
+    ``neighbours`` spacings on each side), and at most :data:`FILL_ANGLE` of tangent turning
+    between two fill points. Measured on the three presets: by arc length alone the fill put one
+    point on the compressor's 0.2 mm leading-edge arc, and a 9.5 mm leading-edge gap came out
+    93 µm off (fan 175 µm), though the prior itself was within 17 µm there; with the turning bound
+    17 / 26 / 29 µm (compressor / turbine / fan), the interpolation error of the measured density
+    itself at an edge (the section measured whole: 17 / 25 / 12-22 µm). On the sides density 3
+    is as close as the prior: density 1 leaves 37 µm at the compressor's leading edge, 2 5-6 µm.
     """
     m = len(points)
     feet = bspline.project_points(prior, points).u
@@ -321,13 +396,19 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
         spacing = float(np.median(np.r_[np.linalg.norm(np.diff(before, axis=0), axis=1),
                                         np.linalg.norm(np.diff(after, axis=0), axis=1)]))
         lo = feet[i]
-        span = (feet[j] - lo) % 1.0
-        grid = lo + span * np.linspace(0.0, 1.0, 4001)
-        speed = np.linalg.norm(prior(np.mod(grid, 1.0), 1), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
-        count = max(2, int(np.ceil(cum[-1] / spacing * density)))
-        u = np.interp(cum[-1] * np.arange(1, count) / count, cum, grid)
-        out.append(prior(np.mod(u, 1.0)))
+        grid = lo + (feet[j] - lo) % 1.0 * np.linspace(0.0, 1.0, 8001)
+        d1, d2 = prior(np.mod(grid, 1.0), 1), prior(np.mod(grid, 1.0), 2)
+        speed = np.linalg.norm(d1, axis=1)
+        turning = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**2  # |dtheta / du|
+        rate = speed * density / spacing + turning / FILL_ANGLE  # fill points per unit u
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(grid))])
+        count = max(2, int(np.ceil(cum[-1])))
+        u = np.mod(np.interp(cum[-1] * np.arange(1, count) / count, cum, grid), 1.0)
+        fill = prior(u)
+        trend = _offset_trend(prior, points, feet, i, j)
+        if trend is not None:
+            fill = fill + trend(u)[:, None] * _unit_normals(prior, u)
+        out.append(fill)
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
@@ -437,15 +518,17 @@ def repair_blade(
 
     t0 = time.perf_counter()
     planar = [frame.to_plane(p)[0] for p in measurement.points]
-    ordered, gaps = [], []
+    ordered, gaps, camber = [], [], []
     for sid, uv in zip(ids, planar, strict=True):
         try:
-            order = order_points(uv)
+            # order_points, keeping the camber coordinates for the fits (no second ordering)
+            order, _, t = _order(_as_points2(uv, "points2"))
         except Exception as exc:  # ordering failures are the input's fault: name the section
             raise InputError(f"{label}: section {sid}: cannot order its points round the "
                              f"section ({exc})") from exc
         pts = uv[order]
         ordered.append(pts)
+        camber.append(t)
         gaps.append(tuple(find_gaps(pts)))
     timings["order"] = time.perf_counter() - t0
 
@@ -466,8 +549,8 @@ def repair_blade(
     t0 = time.perf_counter()
     sections: list[Section | None] = [None] * n
     for i in np.flatnonzero(~defective):
-        sections[i] = fit_section(ordered[i], height=float(measurement.heights[i]),
-                                  exponent=exponent, tol=tol)
+        sections[i] = _fit_ordered(ordered[i], camber[i], height=float(measurement.heights[i]),
+                                   exponent=exponent, tol=tol)
     timings["interpolate"] = time.perf_counter() - t0
 
     _consistent_leading_edges(sections, ordered, measurement.heights, exponent=exponent, tol=tol)
@@ -478,7 +561,7 @@ def repair_blade(
         return sections[k].curve(0.0)
 
     features = [None if not defective[i] else
-                point_features(ordered[i], gaps[i], leading_edge_near=nearest_nose(i))
+                _point_features(ordered[i], gaps[i], camber[i], leading_edge_near=nearest_nose(i))
                 for i in range(n)]
     results: dict[int, dict] = {}
     t_reg = t_def = 0.0
@@ -568,6 +651,7 @@ def repair_blade(
             r = results[idx]
             # the chain carries the reference's height along: give the section its own
             sec = replace(r["section"], height=float(measurement.heights[idx]))
+            sec._parts.update(r["section"]._parts)  # parts, features: the same curve and joins
             status = REPAIRED
         else:
             sec = sections[idx]

@@ -11,14 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import BSpline
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from bladerepair.bspline import (
     Projection,
+    _clamped_piece,
     arc_length,
-    interpolate,
     interpolate_closed,
     parameterize,
     project_points,
@@ -334,9 +334,11 @@ def _geodesic_fraction(p: np.ndarray, a: int, b: int) -> np.ndarray:
     m = len(p)
     k = min(8, m - 1)
     dist, nb = cKDTree(p).query(p, k + 1)
-    rows = np.repeat(np.arange(m), k)
-    graph = coo_matrix((dist[:, 1:].ravel(), (rows, nb[:, 1:].ravel())), shape=(m, m)).tocsr()
-    graph = graph.maximum(graph.T)
+    # Rows in order, k neighbours each: the CSR arrays directly. Not symmetrised: connectivity and
+    # the shortest paths are taken undirected, so an edge serves both ways (the neighbour
+    # relation need not be symmetric; its distances are).
+    graph = csr_matrix((dist[:, 1:].ravel(), nb[:, 1:].ravel(), np.arange(0, m * k + 1, k)),
+                       shape=(m, m))
     if connected_components(graph, directed=False)[0] > 1:  # clusters: join them by the MST
         mst = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1))
         graph = graph.maximum(mst).maximum(mst.T)
@@ -448,21 +450,26 @@ def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
     pts = np.column_stack([t, d])
     step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     run = np.concatenate([[0.0], np.cumsum(step)])  # S(j): length of the path 0 -> 1 -> ... -> j
+    # all pairwise lengths at once (hypot is exact in the sign of its arguments, so these are
+    # the very values of the row-by-row computation), then one vector minimum a point
+    dist = np.hypot(t[:, None] - t[None, :], d[:, None] - d[None, :])
     e = np.empty(m)  # E(k) = C(k) - S(k + 1)
-    choice = np.zeros(m, dtype=np.int64)
+    choice = [0] * m
     e[0] = step[0] - run[1]  # C(0) = B(0, 1) = |p0 p1|
+    runs = run.tolist()
     for j in range(2, m):
-        cand = e[: j - 1] + np.hypot(t[: j - 1] - t[j], d[: j - 1] - d[j])
-        k = int(np.argmin(cand))
+        cand = e[: j - 1] + dist[j, : j - 1]
+        k = int(cand.argmin())
         choice[j] = k
-        e[j - 1] = run[j - 1] + cand[k] - run[j]
-    # walk back from the state (m - 2, m - 1), closed by the edge between them
-    nxt = np.full((m, 2), -1, dtype=np.int64)
-    fill = np.zeros(m, dtype=np.int64)
+        e[j - 1] = runs[j - 1] + float(cand[k]) - runs[j]
+    # walk back from the state (m - 2, m - 1), closed by the edge between them (plain lists:
+    # element access on arrays costs more than the arithmetic here)
+    nxt = [[-1, -1] for _ in range(m)]
+    fill = [0] * m
 
     def link(u: int, v: int) -> None:
-        nxt[u, fill[u]] = v
-        nxt[v, fill[v]] = u
+        nxt[u][fill[u]] = v
+        nxt[v][fill[v]] = u
         fill[u] += 1
         fill[v] += 1
 
@@ -470,19 +477,18 @@ def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
     i, j = m - 2, m - 1
     while j > 1:
         if i == j - 1:
-            k = int(choice[j])
+            k = choice[j]
             link(k, j)
             i, j = k, j - 1
         else:
             link(j - 1, j)
             j -= 1
     link(0, 1)
-    tour = np.empty(m, dtype=np.int64)
-    tour[0], tour[1] = 0, nxt[0, 0]
-    for n in range(2, m):
-        a, b = nxt[tour[n - 1]]
-        tour[n] = a if a != tour[n - 2] else b
-    return tour
+    tour = [0, nxt[0][0]]
+    for _ in range(2, m):
+        a, b = nxt[tour[-1]]
+        tour.append(a if a != tour[-2] else b)
+    return np.array(tour, dtype=np.int64)
 
 
 def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
@@ -587,7 +593,7 @@ def order_points(points2) -> np.ndarray:
     at 10 points a side with 40 % of a side missing from its leading edge on (there the right
     and a wrong tour differ in length by 1e-9 of it). At 6-8 points a side a gap fails in
     9 of 352 cases; intact sections still order. The dynamic programme is O(m^2): the whole
-    ordering takes ~5 ms for 80 points and ~17 ms for 400 on a shared 2-core machine.
+    ordering takes ~3.4 ms for 80 points and ~12 ms for 400 on a shared 2-core machine.
 
     Examples
     --------
@@ -640,8 +646,14 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
     step = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
     w = min(_GAP_WINDOW, (m - 1) // 2)
     offsets = np.arange(1, w + 1)
-    before = np.median(step[(np.arange(m)[:, None] - offsets[None, :]) % m], axis=1)
-    after = np.median(step[(np.arange(m)[:, None] + offsets[None, :]) % m], axis=1)
+    windows = step[(np.arange(m)[:, None] + np.concatenate([-offsets, offsets])[None, :]) % m]
+    if w == 4:  # the median of 4: the mean of the middle two, as np.median takes it
+        srt = np.sort(windows.reshape(m, 2, 4), axis=2)
+        mid = (srt[:, :, 1] + srt[:, :, 2]) / 2
+        before, after = mid[:, 0], mid[:, 1]
+    else:
+        before = np.median(windows[:, :w], axis=1)
+        after = np.median(windows[:, w:], axis=1)
     local = np.maximum(before, after)
     # the polygon's turning at both ends of each step: a step that skips an edge's nose turns the
     # outline by most of 180 degrees while being only ~2 side spacings long
@@ -711,27 +723,32 @@ def fit_circle(points) -> Circle:
         raise FitError(f"a circle needs at least 3 points (n, 2), got shape {p.shape}")
     mean, c, r = _kasa(p)
     q = p - mean
+    jac = np.empty((len(q), 3))
+    jac[:, 2] = -1.0
     for _ in range(20):
         rel = q - c
-        dist = np.linalg.norm(rel, axis=1)
+        dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
         res = dist - r
-        jac = np.column_stack([-rel / dist[:, None], -np.ones(len(q))])
+        np.divide(rel, -dist[:, None], out=jac[:, :2])
         step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))  # 3x3 normal equations
         c = c + step[:2]
         r += float(step[2])
-        if np.max(np.abs(step)) < 1e-13 * max(r, 1.0):
+        if np.abs(step).max() < 1e-13 * max(r, 1.0):
             break
-    res = np.linalg.norm(q - c, axis=1) - r
-    return Circle(center=_frozen(c + mean), radius=abs(r), rms=float(np.sqrt(np.mean(res**2))),
+    rel = q - c
+    res = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - r
+    return Circle(center=_frozen(c + mean), radius=abs(r), rms=float(np.sqrt(np.dot(res, res) / len(res))),
                   max_residual=float(np.max(np.abs(res))))
 
 
 def _kasa(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Algebraic circle (Kasa): (origin, centre relative to it, radius); FitError if collinear."""
-    mean = p.mean(axis=0)
+    mean = p.sum(axis=0) / len(p)
     q = p - mean  # centred: the normal equations stay well conditioned far from the origin
-    a = np.column_stack([2 * q, np.ones(len(q))])
-    sol, _, rank, _ = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)
+    a = np.empty((len(q), 3))
+    np.multiply(q, 2.0, out=a[:, :2])
+    a[:, 2] = 1.0
+    sol, _, rank, _ = np.linalg.lstsq(a, np.einsum("ij,ij->i", q, q), rcond=None)
     if rank < 3 or sol[2] + sol[:2] @ sol[:2] <= 0:
         raise FitError("cannot fit a circle: the points are collinear")
     return mean, sol[:2], float(np.sqrt(sol[2] + sol[:2] @ sol[:2]))
@@ -767,13 +784,17 @@ def _fit_conic(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """
     if len(p) < 5:
         raise FitError(f"a conic needs at least 5 points, got {len(p)}")
-    origin = p.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((p - origin) ** 2, axis=1))))
-    q = (p - origin) / scale
-    x, y = q[:, 0], q[:, 1]
-    d1 = np.column_stack([x * x, x * y, y * y])
-    d2 = np.column_stack([x, y, np.ones(len(q))])
-    s1, s2, s3 = d1.T @ d1, d1.T @ d2, d2.T @ d2
+    origin = p.sum(axis=0) / len(p)
+    rel = p - origin
+    scale = float(np.sqrt(np.einsum("ij,ij->", rel, rel) / len(p)))
+    q = rel / scale
+    # the design matrix [x^2, xy, y^2, x, y, 1] and its Gram matrix in one product
+    d = np.empty((len(q), 6))
+    np.multiply(q[:, [0, 0, 1]], q[:, [0, 1, 1]], out=d[:, :3])
+    d[:, 3:5] = q
+    d[:, 5] = 1.0
+    gram = d.T @ d
+    s1, s2, s3 = gram[:3, :3], gram[:3, 3:], gram[3:, 3:]
     try:
         tmat = -np.linalg.solve(s3, s2.T)
     except np.linalg.LinAlgError:
@@ -846,7 +867,7 @@ def fit_ellipse(points) -> Ellipse:
     p = np.asarray(points, dtype=np.float64)
     coef, origin, scale = _fit_conic(p)
     dist = _conic_distance(coef, origin, scale, p)
-    return _ellipse_of(coef, origin, scale, float(np.sqrt(np.mean(dist**2))))
+    return _ellipse_of(coef, origin, scale, float(np.sqrt(np.dot(dist, dist) / len(dist))))
 
 
 @dataclass(frozen=True, slots=True)
@@ -935,7 +956,7 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
         try:  # the algebraic circle: its bias (~ noise^2 / r) is far below the tolerance
             origin, centre, radius = _kasa(run)
             res = np.abs(np.linalg.norm(run - origin - centre, axis=1) - radius)
-            best = (float(res.max()), float(np.sqrt(np.mean(res**2))))
+            best = (float(res.max()), float(np.sqrt(np.dot(res, res) / len(res))))
         except FitError:
             pass
         if best[0] <= good:
@@ -945,7 +966,7 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
                 coef, origin, scale = _fit_conic(run)
                 dist = _conic_distance(coef, origin, scale, run)
                 if dist.max() < best[0]:
-                    best = (float(dist.max()), float(np.sqrt(np.mean(dist**2))))
+                    best = (float(dist.max()), float(np.sqrt(np.dot(dist, dist) / len(dist))))
             except FitError:
                 pass
         return best
@@ -1181,8 +1202,9 @@ class Section:
         """The paper's open quintic of one part (section 3, Eqs. 1-6).
 
         It interpolates the closed curve at the part's knots, with the closed curve's first and
-        second derivatives at both joins (``bspline.interpolate`` with start/end conditions), so it
-        is the closed curve's piece on ``part_range(name)``: the parts join with C4 continuity.
+        second derivatives at both joins (the system of ``bspline.interpolate`` with start/end
+        conditions), so it is the closed curve's piece on ``part_range(name)``: the parts join
+        with C4 continuity. Its control points are computed as the piece's (blossoming).
 
         Returns
         -------
@@ -1195,12 +1217,14 @@ class Section:
         lo, hi = self.part_range(name)
         sites = self.part_knots(name)
         sites[0], sites[-1] = lo, hi
-        values = self.evaluate(sites)
-        ends = self.evaluate(np.array([lo, hi]), 1), self.evaluate(np.array([lo, hi]), 2)
-        spline = interpolate(values, sites, start=(ends[0][0], ends[1][0]),
-                             end=(ends[0][1], ends[1][1]))
-        spline = BSpline.construct_fast(_frozen(np.array(spline.t)), _frozen(np.array(spline.c)),
-                                        spline.k, extrapolate=False)
+        k = self.curve.k
+        knots = np.concatenate([np.full(k + 1, lo), sites[1:-1], np.full(k + 1, hi)])
+        # That interpolant is unique in the part's spline space and the closed curve's piece is
+        # in it, so its control points are the piece's: read off by blossoming (exact, ~10x
+        # cheaper than solving the interpolation system, which met the piece to ~1e-10).
+        spline = BSpline.construct_fast(_frozen(knots),
+                                        _frozen(_clamped_piece(self.curve, knots)), k,
+                                        extrapolate=False)
         self._parts[name] = spline
         return spline
 
@@ -1320,6 +1344,14 @@ def fit_section(points2, *, height: float = 0.0, exponent: float = 0.5,
     >>> s.part_names[0], s.part_names[2], bool(s.evaluate(0.0)[0, 0] < -19.9)
     ('leading_edge', 'trailing_edge', True)
     """
+    p = _check_section_points(points2, tol)
+    index, _, t = _order(p)
+    section, _ = _split(p[index], t, height=height, exponent=exponent,
+                        leading_edge_near=leading_edge_near)
+    return section
+
+
+def _check_section_points(points2, tol: Tolerances) -> np.ndarray:
     p = _as_points2(points2, "points2")
     m = len(p)
     if m < MIN_SECTION_POINTS:
@@ -1330,10 +1362,18 @@ def fit_section(points2, *, height: float = 0.0, exponent: float = 0.5,
         i, j = pairs[0]
         raise InputError(f"points {i} and {j} of the section coincide (closer than "
                          f"{tol.duplicate:g} mm)")
-    index, _, t = _order(p)
-    section, _ = _split(p[index], t, height=height, exponent=exponent,
-                        leading_edge_near=leading_edge_near)
-    return section
+    return p
+
+
+def _fit_ordered(ordered, t, *, height: float = 0.0, exponent: float = 0.5,
+                 tol: Tolerances = DEFAULT_TOLERANCES, leading_edge_near=None) -> Section:
+    """``fit_section`` of points already ordered by ``_order`` (``ordered = p[index]``, ``t`` its
+    third result): the same Section without ordering them a second time (ordering is half the
+    cost of a fit; ordering ordered points gives the identity and the same camber coordinates to
+    round-off, checked on every preset)."""
+    p = _check_section_points(ordered, tol)
+    return _split(p, np.asarray(t, dtype=np.float64), height=height, exponent=exponent,
+                  leading_edge_near=leading_edge_near)[0]
 
 
 def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed) -> Edge:
@@ -1352,11 +1392,16 @@ def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed) -> Edge:
     return best
 
 
-def _edge_radius(ordered: np.ndarray, edge: Edge) -> float | None:
+def _edge_radius(ordered: np.ndarray, edge: Edge, shape=None) -> float | None:
     if not edge.sampled:
         return None
-    shape = edge_shape(ordered[edge.indices(len(ordered))])
+    if shape is None:
+        shape = edge_shape(ordered[edge.indices(len(ordered))])
     return shape.radius if isinstance(shape, Circle) else _across(shape, ordered[edge.tip % len(ordered)])
+
+
+#: Key of an edge's conic in a Section's cache (``features`` reads it): a tuple, never a part name.
+EDGE_SHAPE_KEY = "edge shape"
 
 
 def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float,
@@ -1370,7 +1415,8 @@ def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float
     depth = _EDGE_MAX_DEPTH * (t.max() - t.min())
     allowed = (t <= t.min() + depth, t >= t.max() - depth)
     edges = [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
-    radii = [_edge_radius(ordered, e) for e in edges]
+    shapes = [edge_shape(ordered[e.indices(m)]) if e.sampled else None for e in edges]
+    radii = [_edge_radius(ordered, e, shape) for e, shape in zip(edges, shapes, strict=True)]
     if leading_edge_near is not None:
         near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
         le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - near) for e in edges]))
@@ -1397,6 +1443,11 @@ def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float
     section = Section(curve=curve, joins=joins,
                       part_names=(LEADING_EDGE, side_a, TRAILING_EDGE, side_b),
                       height=height, points=ordered, u=u, join_index=join_index)
+    # The edge parts' points are these runs: their conics, fitted here to pick the leading edge,
+    # are the features' too (``features`` fits the curve at the same points, equal to ~1e-14).
+    for name, shape in ((LEADING_EDGE, shapes[le]), (TRAILING_EDGE, shapes[1 - le])):
+        if shape is not None:
+            section._parts[(EDGE_SHAPE_KEY, name)] = shape
     return section, shift
 
 
