@@ -96,6 +96,20 @@ def test_round_trip_through_occ(surface, tmp_path, writer, suffix, tolerance):
     assert np.abs(occ_points(occ, u[::7], v[::7]) - surface.evaluate(u[::7], v[::7])).max() < tolerance
 
 
+def test_step_and_iges_share_one_occ_face(surface, tmp_path):
+    fresh = BladeSurface(surface.knots_u, surface.knots_v, surface.degree_u, surface.degree_v,
+                         surface.control_points, surface.periodic_u)
+    face = cad.to_occ_face(fresh)
+    assert cad.to_occ_face(fresh) is face  # built once per surface
+    cad.write_step(fresh, tmp_path / "a.step")
+    cad.write_iges(fresh, tmp_path / "a.igs")
+    assert cad.to_occ_face(fresh) is face
+    u, v = sample(fresh, 50, 7)
+    for name in ("a.step", "a.igs"):
+        back = cad.read_surface(tmp_path / name)
+        assert np.abs(back.evaluate(u, v) - fresh.evaluate(u, v)).max() < 1e-7
+
+
 def test_writers_are_silent(surface, tmp_path, capfd):
     cad.write_step(surface, tmp_path / "a.step")
     cad.write_iges(surface, tmp_path / "a.igs")

@@ -107,6 +107,56 @@ def test_figures_are_pngs_of_the_right_size(compared):
         assert np.ptp(img[..., :3]) > 0.5  # not blank
 
 
+def test_position_along_the_section_is_the_exhaustive_nearest_segment(compared):
+    """Unrolling.along_points (nearest segments by a KD-tree, with a certificate) against the
+    exhaustive search over every segment, for points on, near and far from the polyline."""
+    from bladerepair.report.outputs import Unrolling, read_outputs, surface_v_at_heights
+
+    outputs = read_outputs(compared["out"], surface=compared["surface"])
+    unrolling = Unrolling.of(outputs)
+    v = surface_v_at_heights(outputs.surface, outputs.frame, outputs.heights)
+    rng = np.random.default_rng(4)
+    for i in (0, 3, 6):
+        poly, along, _ = unrolling.section_polyline(outputs.surface, v[i], outputs.heights[i])
+        on = poly[rng.integers(0, len(poly), 40)]
+        near = poly[rng.integers(0, len(poly), 40)] + rng.normal(scale=0.3, size=(40, 3))
+        far = rng.uniform(-60, 60, (40, 3))
+        q = np.concatenate([on, near, far, poly[:5]])  # vertices: ties between two segments
+        a2, _ = outputs.frame.to_plane(poly)
+        q2, _ = outputs.frame.to_plane(q)
+        seg = np.roll(a2, -1, axis=0) - a2
+        rel = q2[:, None, :] - a2[None]
+        t = np.clip(np.einsum("mnd,nd->mn", rel, seg) / (seg**2).sum(axis=1), 0.0, 1.0)
+        dist = ((q2[:, None, :] - (a2[None] + t[..., None] * seg[None])) ** 2).sum(axis=2)
+        k = np.argmin(dist, axis=1)
+        step = np.mod(np.roll(along, -1) - along + 0.5, 1.0) - 0.5
+        expected = np.mod(along[k] + t[np.arange(len(k)), k] * step[k] + 0.5, 1.0) - 0.5
+        assert np.array_equal(unrolling.along_points(poly, along, q), expected)
+
+
+def test_png_bytes_are_matplotlibs_pixels(compared):
+    import io
+
+    from matplotlib.figure import Figure
+    from PIL import Image
+
+    from bladerepair.report.figures import png_bytes
+
+    fig = Figure(figsize=(4, 3))
+    ax = fig.add_subplot()
+    ax.plot(np.linspace(0, 1, 50), np.sin(np.linspace(0, 6, 50)), label="sin")
+    ax.set_title("a title")
+    ax.legend()
+    ours = Image.open(io.BytesIO(png_bytes(fig, dpi=90)))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    theirs = Image.open(io.BytesIO(buf.getvalue()))
+    assert ours.size == theirs.size and ours.mode == "RGB"  # opaque: no alpha channel
+    assert np.array_equal(np.asarray(ours), np.asarray(theirs.convert("RGB")))
+    assert "Matplotlib" in ours.info.get("Software", "")
+    assert fig.dpi == 100  # restored
+
+
 def test_stale_comparison_is_left_out(compared, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(compared["out"], out)

@@ -37,6 +37,41 @@ def ellipse_design(h):
     return point
 
 
+def ellipse_distance(h, points2):
+    """Exact distance of 2D points from the design ellipse at height h (mm): the nearest of 2048
+    angles, then Newton on the angle (to round-off; no interpolant in between)."""
+    a, b = 20.0 + 0.1 * h, 3.0 - 0.02 * h
+    angle = np.deg2rad(0.5 * h + 0.004 * h**2)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    x, y = ((np.asarray(points2, dtype=float) - np.array([0.02 * h, -0.01 * h])) @ rot).T
+    grid = np.linspace(0, 2 * np.pi, 2048, endpoint=False)
+    t = np.concatenate([grid[np.argmin((a * np.cos(grid)[None, :] - x[i:i + 512, None]) ** 2
+                                       + (b * np.sin(grid)[None, :] - y[i:i + 512, None]) ** 2,
+                                       axis=1)] for i in range(0, len(x), 512)])
+    for _ in range(30):  # d/dt |e(t) - q|^2 / 2 = 0
+        c, s = np.cos(t), np.sin(t)
+        g = (a * c - x) * (-a * s) + (b * s - y) * (b * c)
+        dg = a * a * s * s + b * b * c * c - (a * c - x) * a * c - (b * s - y) * b * s
+        step = -g / np.where(dg > 0, dg, a * a * s * s + b * b * c * c)
+        t = t + np.clip(step, -np.pi / 1024, np.pi / 1024)
+        if np.abs(step).max() < 1e-15:
+            break
+    return np.hypot(a * np.cos(t) - x, b * np.sin(t) - y)
+
+
+def test_ellipse_distance_is_exact():
+    h = 23.0
+    design = ellipse_design(h)
+    theta = np.random.default_rng(0).uniform(0, 2 * np.pi, 500)
+    on = design(theta)
+    assert ellipse_distance(h, on).max() < 1e-12
+    # off along the normal by less than the smallest radius of curvature (0.4 mm): the offset
+    tangent = design(theta + 1e-6) - design(theta - 1e-6)
+    normal = np.c_[tangent[:, 1], -tangent[:, 0]] / np.linalg.norm(tangent, axis=1)[:, None]
+    offset = np.random.default_rng(1).uniform(-0.1, 0.1, 500)
+    assert np.abs(ellipse_distance(h, on + offset[:, None] * normal) - np.abs(offset)).max() < 1e-9
+
+
 def ellipse_curve(h, m=200):
     return bs.interpolate_closed(ellipse_design(h)(np.linspace(0, 2 * np.pi, m, endpoint=False)))
 
@@ -81,6 +116,36 @@ def test_evaluation_matches_ndbspline(periodic):
             scale = max(1.0, np.abs(expected).max())
             # two ways of summing the same products: round-off relative to the magnitudes
             assert np.abs(s.evaluate(u, v, du, dv) - expected).max() < 1e-10 * scale
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_grid_derivatives_match_the_pointwise_ones(periodic):
+    s = random_surface(np.random.default_rng(5), periodic)
+    rng = np.random.default_rng(6)
+    u, v = np.sort(rng.uniform(*s.domain_u, 37)), np.sort(rng.uniform(*s.domain_v, 11))
+    uu, vv = np.meshgrid(u, v)
+    for order in (0, 1, 2):
+        grid = s.grid_derivatives(u, v, order)
+        assert grid.shape == (order + 1, order + 1, 11, 37, 3)
+        point = s.derivatives(uu.ravel(), vv.ravel(), order)
+        for a in range(order + 1):
+            for b in range(order + 1):
+                ref = point[a, b].reshape(11, 37, 3)
+                assert np.abs(grid[a, b] - ref).max() < 1e-12 * max(1.0, np.abs(ref).max())
+
+
+def test_height_map_finds_the_axis_of_a_loft_and_only_of_a_loft():
+    heights = [0.0, 10.0, 20.0, 30.0]
+    curves = [ellipse_curve(h) for h in heights]
+    a, b = loft_sections(curves, heights, n_u=128).height_map()
+    assert np.allclose(a, [0, 0, 1], atol=1e-12) and abs(b) < 1e-9
+    along_x = loft_sections(curves, heights, Frame.from_axis((1.0, 0.0, 0.0)), n_u=128)
+    a, b = along_x.height_map()
+    assert np.allclose(a, [1, 0, 0], atol=1e-12)
+    rot = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
+    a, b = along_x.transformed(rot, [5.0, -7.0, 1.0]).height_map()
+    assert np.allclose(a, rot @ [1, 0, 0], atol=1e-12)
+    assert random_surface(np.random.default_rng(7), True).height_map() is None
 
 
 def test_periodic_surface_wraps_u_and_is_c4_at_the_seam():
@@ -146,13 +211,11 @@ def test_reversed_swapped_and_transformed_surfaces():
 def _between_error(surf, heights, fractions=(0.25, 0.5, 0.75)):
     """Largest distance of the surface's plane sections between the given heights from the exact
     design's sections at the same heights."""
-    theta = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
     worst = 0.0
     for h in np.concatenate([heights[:-1] + f * np.diff(heights) for f in fractions]):
-        exact = bs.interpolate_closed(ellipse_design(h)(theta))  # 20000 points: exact to 1e-12
         p = surf.evaluate(np.linspace(0, 1, 4000, endpoint=False), h)
         assert np.abs(p[:, 2] - h).max() < 1e-10  # iso-curves v = h are plane sections
-        worst = max(worst, bs.project_points(exact, p[:, :2]).distance.max())
+        worst = max(worst, ellipse_distance(h, p[:, :2]).max())  # exact
     return worst
 
 
@@ -258,7 +321,7 @@ def test_degree_v_and_frame():
     assert surf.degree_v == 5
     uv, h = frame.to_plane(surf.evaluate(np.linspace(0, 1, 40), 25.0))
     assert np.abs(h - 25.0).max() < 1e-10
-    assert bs.project_points(ellipse_curve(25.0, 2000), uv).distance.max() < 1e-3
+    assert ellipse_distance(25.0, uv).max() < 1e-3
     # the outward normal points away from the section's centre in its plane
     u = np.linspace(0, 1, 40, endpoint=False)
     p, n = surf.evaluate(u, 25.0), surf.normal(u, 25.0)
@@ -302,6 +365,44 @@ def test_resampling_puts_the_seam_mid_trailing_edge_and_follows_curvature():
     assert counts.min() > 30
 
 
+def test_multi_column_interpolation_is_scipys():
+    """The loft's solves for all columns at once are make_interp_spline's, column by column."""
+    from bladerepair.surface import _interp_periodic, _interp_span
+
+    rng = np.random.default_rng(12)
+    theta = np.sort(rng.uniform(0, 2 * np.pi, 300))
+    pts = np.concatenate([ellipse_design(h)(theta) for h in (0.0, 17.0, 41.0)], axis=1)  # 6 columns
+    u = bs.parameterize(pts[:, :2], closed=True, exponent=1.0)
+    x, y = np.append(u, 1.0), np.vstack([pts, pts[:1]])
+    ours = _interp_periodic(x, y)
+    ref = make_interp_spline(x, y, k=5, bc_type="periodic")
+    assert np.array_equal(ours.t, ref.t) and ours.c.shape == ref.c.shape
+    assert np.abs(ours.c - ref.c).max() < 1e-11 * np.abs(ref.c).max()
+    assert ours.extrapolate == "periodic"
+    h = np.array([0.0, 4.0, 13.0, 20.0, 31.0, 40.0])
+    values = rng.normal(size=(6, 50))
+    for k in (1, 2, 3):
+        t, c = _interp_span(h, values, k)
+        ref = make_interp_spline(h, values, k=k)
+        assert np.array_equal(t, ref.t) and np.abs(c - ref.c).max() < 1e-12 * np.abs(ref.c).max()
+
+
+def test_loft_residuals_from_the_correspondence_are_the_generic_ones():
+    from bladerepair.surface import _loft, _loft_residuals_near
+
+    blade = preset("compressor")
+    heights = np.array([2.0, 20.0, 41.0, 62.0])
+    fits = [synth_curve(sec) for sec in blade.sections(heights)]
+    curves, joins = [c for c, _ in fits], [j for _, j in fits]
+    for n_u in (160, 400):
+        surf, params, u = _loft(curves, heights, None, joins=joins, starts=None, n_u=n_u,
+                                degree_v=3, exponent=1.0)
+        frame = Frame.from_axis((0.0, 0.0, 1.0))
+        near = _loft_residuals_near(surf, curves, heights, frame, params, u)
+        generic = loft_residuals(surf, curves, heights, frame)
+        assert np.abs(near - generic).max() < 1e-12
+
+
 def test_loft_rejects_bad_input():
     c = ellipse_curve(0.0)
     with pytest.raises(InputError, match="at least 2"):
@@ -337,6 +438,15 @@ def blade_surface():
     return loft_sections([ellipse_curve(h) for h in heights], heights)
 
 
+@pytest.fixture(scope="module")
+def brute_force(blade_surface):
+    """Nearest-point search on an 8000 x 601 grid of the surface (the grid's own error is up to
+    ~0.05 mm, its spacing), for the brute-force comparisons."""
+    gu, gv = np.linspace(0, 1, 8000, endpoint=False), np.linspace(0, 60, 601)
+    tree = cKDTree(blade_surface.evaluate_grid(gu, gv).reshape(-1, 3))
+    return lambda q: tree.query(q)[0]
+
+
 def test_projection_recovers_planted_offsets(blade_surface):
     s = blade_surface
     rng = np.random.default_rng(8)
@@ -351,7 +461,7 @@ def test_projection_recovers_planted_offsets(blade_surface):
     assert uu is pr.u and dist is pr.signed_distance
 
 
-def test_projection_is_never_worse_than_a_brute_force_search(blade_surface):
+def test_projection_is_never_worse_than_a_brute_force_search(blade_surface, brute_force):
     s = blade_surface
     rng = np.random.default_rng(9)
     u, v = rng.uniform(0, 1, 20000), rng.uniform(-2, 62, 20000)
@@ -360,10 +470,30 @@ def test_projection_is_never_worse_than_a_brute_force_search(blade_surface):
     q = s.evaluate(u, np.clip(v, 0, 60)) + rng.normal(scale=0.02, size=(20000, 3))
     q[:, 2] += np.where(v < 0, v, np.where(v > 60, v - 60, 0))  # beyond the ends too
     pr = s.project(q)
-    gu, gv = np.linspace(0, 1, 8000, endpoint=False), np.linspace(0, 60, 601)
-    brute, _ = cKDTree(s.evaluate_grid(gu, gv).reshape(-1, 3)).query(q)
+    assert pr.n_generic == len(q)  # 2e4 heights: not rows, the generic method
     # the grid's own error is up to ~0.05 mm (its spacing): ours must never be worse than it
-    assert np.all(np.abs(pr.signed_distance) <= brute + 1e-9)
+    assert np.all(np.abs(pr.signed_distance) <= brute_force(q) + 1e-9)
+
+
+def test_row_projection_is_never_worse_than_a_brute_force_search(blade_surface, brute_force):
+    """Points in rows of one height each (compare's samples): the row method, seeded on the plane
+    section at each row's height, against brute force and against the generic method."""
+    s = blade_surface
+    assert s.height_map() is not None  # v = z
+    rng = np.random.default_rng(11)
+    heights = np.r_[-1.5, rng.uniform(0, 60, 78), 61.5]  # beyond the ends too
+    u = rng.uniform(0, 1, (len(heights), 250))
+    rows = s.evaluate(u.ravel(), np.repeat(np.clip(heights, 0, 60), 250))
+    q = np.c_[rows[:, :2] + rng.normal(scale=0.02, size=(len(rows), 2)), np.repeat(heights, 250)]
+    pr = s.project(q)
+    assert pr.n_generic == 0  # all by rows, all converged
+    with pytest.raises(ValueError, match="rows"):
+        s.project(q[1000:1300] + rng.normal(scale=1e-3, size=(300, 3)), method="rows")  # 300 heights
+    assert np.all(np.abs(pr.signed_distance) <= brute_force(q) + 1e-9)
+    generic = s.project(q, method="generic")
+    assert generic.n_generic == len(q)
+    assert np.abs(pr.signed_distance - generic.signed_distance).max() < 1e-9
+    assert np.abs(pr.foot - generic.foot).max() < 1e-6
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,

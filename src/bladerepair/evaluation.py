@@ -4,8 +4,10 @@ The paper's error (Lyu et al. 2017, section 7, Fig. 11) is the normal error delt
 the repaired surface against the designed surface: the distance from Q to its closest point P on
 the design, along the design's normal at P. :func:`normal_deviation` computes it for points of
 the repaired surface by closest-point projection onto the design
-(:meth:`bladerepair.surface.BladeSurface.project`), signed **positive outside the material** (Q on
-the side of the design's outward normal: the repaired blade is too fat there), negative inside.
+(:meth:`bladerepair.surface.BladeSurface.project`, the package's one projection, which ``compare``
+uses too: points sampled in rows of one height, as :func:`sample_surface` makes them on a loft,
+take its row method on a design whose v is a height), signed **positive outside the material** (Q
+on the side of the design's outward normal: the repaired blade is too fat there), negative inside.
 
 The design is a :class:`~bladerepair.surface.BladeSurface`: read from a STEP or IGES file
 (``bladerepair.io.cad.read_surface``, an OCC surface through ``io.cad.from_occ``) or lofted from
@@ -21,10 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bladerepair.bspline import interpolate_closed
 from bladerepair.errors import InputError
 from bladerepair.section import Frame
-from bladerepair.surface import BladeSurface, loft_sections
+from bladerepair.surface import BladeSurface
 
 __all__ = [
     "ErrorStats",
@@ -250,8 +251,30 @@ def design_from_sections(
     InputError
         Fewer than two sections, too few points, heights not increasing.
     """
+    return _design_loft(sections, frame, n_u=n_u, degree_v=degree_v).surface
+
+
+@dataclass(frozen=True, eq=False)
+class _DesignLoft:
+    """:func:`design_from_sections` with what it knows on the way: per section its points in the
+    plane (in curve order), their parameters on its curve, and the loft's sample correspondence
+    (sample j of section i at curve parameter ``params[i, j]`` and surface u ``u[j]``)."""
+
+    surface: BladeSurface
+    curves: list
+    points2: list
+    point_params: list
+    heights: np.ndarray
+    params: np.ndarray
+    u: np.ndarray
+
+
+def _design_loft(sections, frame=None, *, n_u=None, degree_v=3) -> _DesignLoft:
+    from bladerepair.bspline import parameterize
+    from bladerepair.surface import _interp_periodic, _loft
+
     frame = Frame.from_axis((0.0, 0.0, 1.0)) if frame is None else frame
-    curves, heights, starts = [], [], []
+    curves, heights, starts, points2, point_params = [], [], [], [], []
     for i, pts in enumerate(sections):
         p = np.asarray(pts, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or len(p) < 7:
@@ -260,8 +283,15 @@ def design_from_sections(
         x, y = uv[:, 0], uv[:, 1]
         if 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:
             uv = uv[::-1]  # counter-clockwise
-        curve = interpolate_closed(uv)
+        # bspline.interpolate_closed (centripetal), its periodic solve done for both coordinates
+        # at once (surface._interp_periodic: the same curve, 2-20x faster).
+        u = parameterize(uv, closed=True, exponent=0.5)
+        curve = _interp_periodic(np.append(u, 1.0), np.vstack([uv, uv[:1]]))
         curves.append(curve)
+        points2.append(uv)
+        point_params.append(u)
         starts.append(_farthest_parameter(curve))
         heights.append(float(np.mean(h)))
-    return loft_sections(curves, heights, frame, starts=starts, n_u=n_u, degree_v=degree_v)
+    surface, params, u = _loft(curves, heights, frame, joins=None, starts=starts, n_u=n_u,
+                               degree_v=degree_v, exponent=1.0)
+    return _DesignLoft(surface, curves, points2, point_params, np.array(heights), params, u)

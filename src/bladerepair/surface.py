@@ -37,8 +37,17 @@ repaired (slightly uneven) sections it has the larger Lebesgue constant: more ov
 Evaluation does not go through :class:`scipy.interpolate.NdBSpline`: it evaluates one derivative
 order a call (about 60 ms for 1e5 points), and Newton projection needs six (S, Su, Sv, Suu, Suv,
 Svv) a step. :meth:`BladeSurface.derivatives` computes the basis functions and their derivatives
-once a point (Piegl & Tiller, Algorithm A2.3, vectorised over points) and contracts them with the
-(k_u + 1) x (k_v + 1) control points that act there. NdBSpline is the independent check in tests.
+once a point (the Cox-de Boor triangle and its derivative recurrence, vectorised over the points
+and the functions of each degree) and contracts them with the (k_u + 1) x (k_v + 1) control points
+that act there (gathered as k_u + 1 rows of k_v + 1 points): all six for 1e5 points in about
+0.1 s. On tensor grids (meshes, probes) :meth:`BladeSurface.grid_derivatives` computes the basis
+once per u and once per v. NdBSpline is the independent check in tests.
+
+Closest points (:meth:`BladeSurface.project`): on a surface whose v is a height
+(:meth:`BladeSurface.height_map`, every loft and its STEP/IGES file) and points in rows of equal
+height (the samples of another loft), each point is seeded on the surface's plane section at its
+own height, and Newton runs from there (compare's error map: 1e5 points in about 0.7 s); otherwise
+the generic method seeds on a 3D grid. ``compare`` and ``evaluation`` both project through it.
 
 Periodic u is kept periodic (scipy's padded layout, the last k_u control-point rows repeating the
 first k_u, hidden from the caller) rather than clamped by knot insertion: the seam is then C4 like
@@ -92,8 +101,9 @@ _PHI_TABLE = 4096
 # Gauss-Legendre rule for integrals along a curve (arc length, turning).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 
-# Points evaluated at once in the local (gathering) evaluation: bounds the (N, 6, 4, 3) buffer.
-_CHUNK = 16384
+# Points evaluated at once in the local (gathering) evaluation: bounds the (N, 6, 12) buffers
+# (8192 keeps them in cache: 1.5x faster per point than 16384 here, measured).
+_CHUNK = 8192
 
 # A non-periodic surface is closed round u when its two u edges agree to this (relative to its
 # size): far above round-off, far below any gap a CAD system would leave open.
@@ -103,6 +113,17 @@ _CLOSED_TOL = 1e-9
 # spacings round the section from the nearest starts a second Newton (a thin edge's other side).
 _SEEDS_K = 8
 _FAR_SEEDS = 4
+
+# Projection by rows (a surface whose v is a height, see BladeSurface.project): heights closer than
+# this (relative to the v range) are one row; the points must come in rows of at least
+# _ROW_POINTS on average (or in at most _ROW_LEVELS rows) for the row seeds to pay.
+_ROW_EPS = 1e-9
+_ROW_POINTS = 4
+_ROW_LEVELS = 64
+
+# v is a height when a . P + b reproduces the Greville abscissae of v at every control point P to
+# this (relative to the surface's size): IGES keeps 10 digits, so its surfaces still qualify.
+_HEIGHT_TOL = 1e-7
 
 
 # --- basis functions ----------------------------------------------------------------------------
@@ -116,55 +137,50 @@ def _find_span(t: np.ndarray, k: int, n_basis: int, x: np.ndarray) -> np.ndarray
 def _basis_derivatives(t: np.ndarray, k: int, span: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
     """The k + 1 nonzero basis functions at each x and their derivatives up to order n.
 
-    Piegl & Tiller, The NURBS Book, Algorithm A2.3 (DersBasisFuns), vectorised over the points.
+    The Cox-de Boor triangle (Piegl & Tiller, The NURBS Book, Algorithm A2.2), vectorised over the
+    points *and* over the functions of one degree (about 6 array operations a degree), and the
+    derivatives by ibid. eq. 2.7, ``N'_{i,p} = p (N_{i,p-1} / (t_{i+p} - t_i) - N_{i+1,p-1} /
+    (t_{i+p+1} - t_{i+1}))``, applied d times to the degree k - d functions (the same quotients
+    as the values' recurrence). Round-off as A2.3's (checked against scipy in the tests).
 
     Returns
     -------
-    (n + 1, k + 1, N) float
-        ``[d, r, i]`` is the d-th derivative of basis function ``span[i] - k + r`` at ``x[i]``.
+    (N, n + 1, k + 1) float
+        ``[i, d, r]`` is the d-th derivative of basis function ``span[i] - k + r`` at ``x[i]``.
     """
     n_pts = x.shape[0]
-    ndu = np.empty((k + 1, k + 1, n_pts))
-    ndu[0, 0] = 1.0
     left = np.empty((k + 1, n_pts))
     right = np.empty((k + 1, n_pts))
     for j in range(1, k + 1):
         left[j] = x - t[span + 1 - j]
         right[j] = t[span + j] - x
-        saved = np.zeros(n_pts)
-        for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]  # knot differences (lower triangle)
-            temp = ndu[r, j - 1] / ndu[j, r]
-            ndu[r, j] = saved + right[r + 1] * temp  # basis functions (upper triangle)
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
-    ders = np.zeros((n + 1, k + 1, n_pts))
-    ders[0] = ndu[:, k]
-    n = min(n, k)
-    a = np.empty((2, k + 1, n_pts))
-    for r in range(k + 1):
-        s1, s2 = 0, 1
-        a[0, 0] = 1.0
-        for kk in range(1, n + 1):
-            d = np.zeros(n_pts)
-            rk, pk = r - kk, k - kk
-            if r >= kk:
-                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
-                d = a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = kk - 1 if r - 1 <= pk else k - r
-            for j in range(j1, j2 + 1):
-                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
-                d = d + a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                a[s2, kk] = -a[s1, kk - 1] / ndu[pk + 1, r]
-                d = d + a[s2, kk] * ndu[r, pk]
-            ders[kk, r] = d
-            s1, s2 = s2, s1
-    factor = k
-    for kk in range(1, n + 1):
-        ders[kk] *= factor
-        factor *= k - kk
+    # levels[p][r]: degree-p function span - p + r. The denominators are knot differences
+    # t[span + r] - t[span - p + r] >= t[span + 1] - t[span] > 0 (r = 1..p); their inverses
+    # serve the values and the derivatives.
+    levels = [np.ones((1, n_pts))]
+    inverse = [None]
+    for p in range(1, k + 1):
+        inv = 1.0 / (right[1 : p + 1] + left[p:0:-1])
+        temp = levels[-1] * inv
+        cur = np.empty((p + 1, n_pts))
+        np.multiply(right[1 : p + 1], temp, out=cur[:p])
+        cur[p] = 0.0
+        cur[1:] += left[p:0:-1] * temp
+        levels.append(cur)
+        inverse.append(inv)
+    ders = np.zeros((n_pts, n + 1, k + 1))
+    ders[:, 0, :] = levels[k].T
+    for d in range(1, min(n, k) + 1):
+        cur = levels[k - d]
+        for p in range(k - d + 1, k + 1):
+            temp = cur * inverse[p]
+            temp *= p
+            nxt = np.empty((p + 1, n_pts))
+            np.negative(temp, out=nxt[:p])
+            nxt[p] = 0.0
+            nxt[1:] += temp
+            cur = nxt
+        ders[:, d, :] = cur.T
     return ders
 
 
@@ -178,6 +194,38 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=np.float64)  # a copy: the caller keeps theirs
     a.flags.writeable = False
     return a
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of two (N, 3) arrays."""
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _signed(q: np.ndarray, foot: np.ndarray, su: np.ndarray, sv: np.ndarray) -> np.ndarray:
+    """|q - foot|, negative where q lies against the normal Su x Sv (inside the material)."""
+    dist = np.linalg.norm(q - foot, axis=1)
+    side = _dot(q - foot, np.cross(su, sv))
+    return np.where(side < 0, -dist, dist)
+
+
+def _parabola_vertex(x, k, km, kp, fm, f0, fp, domain, closed) -> np.ndarray:
+    """The vertex of the parabola through (x[km], fm), (x[k], f0), (x[kp], fp), clipped to
+    [x[km], x[kp]] (x unwrapped round a closed domain); x[k] where it is not a minimum."""
+    period = domain[1] - domain[0]
+    x0 = x[k]
+    xm, xp = x[km], x[kp]
+    if closed:
+        xm = np.where(km > k, xm - period, xm)
+        xp = np.where(kp < k, xp + period, xp)
+    dm, dp = xm - x0, xp - x0  # dm <= 0 <= dp
+    # f(x0 + t) = f0 + b t + c t^2 through the three points
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = dm * dp * (dp - dm)
+        c = (dp * (fm - f0) - dm * (fp - f0)) / den
+        b = (dm * dm * (fp - f0) - dp * dp * (fm - f0)) / den
+        t = -b / (2 * c)
+    good = (dp > dm) & (c > 0) & np.isfinite(t)
+    return np.where(good, x0 + np.clip(np.where(good, t, 0.0), dm, dp), x0)
 
 
 # --- the surface --------------------------------------------------------------------------------
@@ -196,6 +244,9 @@ class SurfaceProjection:
     signed_distance : (N,) float
         ``|q - foot|``, positive where q lies on the side of the outward normal (outside the
         material), negative inside.
+    n_generic : int
+        Points that went through the generic method (seed grid): all of them when the row method
+        does not apply, else those whose row Newton did not converge (normally none).
 
     Unpacks as ``u, v, foot, signed_distance = surface.project(q)``.
     """
@@ -204,6 +255,7 @@ class SurfaceProjection:
     v: np.ndarray
     foot: np.ndarray
     signed_distance: np.ndarray
+    n_generic: int = 0
 
     def __iter__(self):
         return iter((self.u, self.v, self.foot, self.signed_distance))
@@ -254,8 +306,8 @@ class BladeSurface:
     periodic_u: bool
     joins_u: np.ndarray | None = None
     _padded: np.ndarray = field(init=False, repr=False)
-    _flat: np.ndarray = field(init=False, repr=False)
-    _seed_cache: dict = field(init=False, repr=False)
+    _windows: np.ndarray = field(init=False, repr=False)
+    _cache: dict = field(init=False, repr=False)
     _closed_u: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -300,10 +352,16 @@ class BladeSurface:
         padded = np.ascontiguousarray(padded)
         padded.flags.writeable = False
         object.__setattr__(self, "_padded", padded)
-        flat = np.ascontiguousarray(padded.transpose(1, 0, 2)).reshape(-1, 3)  # v-major rows
-        flat.flags.writeable = False
-        object.__setattr__(self, "_flat", flat)
-        object.__setattr__(self, "_seed_cache", {})  # projection seeds, built on first use
+        # Row w of the windows: the kv + 1 control points (i, j..j + kv) of the u-major padded
+        # array, w = i n_v + j, side by side: the local evaluation gathers k_u + 1 such rows.
+        flat = padded.reshape(-1, 3)
+        span_v = np.arange(len(flat) - kv)[:, None] + np.arange(kv + 1)[None, :]
+        windows = np.ascontiguousarray(flat[span_v].reshape(len(span_v), -1))
+        windows.flags.writeable = False
+        object.__setattr__(self, "_windows", windows)
+        # Things derived from the (immutable) surface on first use: projection seeds, the height
+        # map, the OCC face of io.cad.
+        object.__setattr__(self, "_cache", {})
         object.__setattr__(self, "_closed_u", bool(self.periodic_u))
         if not self.periodic_u:  # (u is clipped, not wrapped, while this is evaluated)
             object.__setattr__(self, "_closed_u", self._edges_meet())
@@ -384,25 +442,23 @@ class BladeSurface:
         nbu, nbv = self._padded.shape[:2]
         u = self._wrap_u(u)
         v = self._clip_v(v)
-        out = np.empty((order + 1, order + 1, len(u), 3))
-        ru, rv = np.arange(ku + 1), np.arange(kv + 1)
+        m = order + 1
+        out = np.empty((m, m, len(u), 3))
+        offsets = np.arange(ku + 1) * nbv
         for lo in range(0, len(u), _CHUNK):
             uu, vv = u[lo : lo + _CHUNK], v[lo : lo + _CHUNK]
+            n = len(uu)
             su, sv = _find_span(tu, ku, nbu, uu), _find_span(tv, kv, nbv, vv)
-            bu = _basis_derivatives(tu, ku, su, uu, order)  # (order+1, ku+1, n)
-            bv = _basis_derivatives(tv, kv, sv, vv, order)
-            iu = su[:, None] - ku + ru[None, :]
-            iv = sv[:, None] - kv + rv[None, :]
-            # The (kv+1) x (ku+1) control points acting at each point, v index first: (n, j, i*3).
-            # (np.take on the flat v-major copy: 4x faster than 2-D fancy indexing.)
-            flat_index = iv[:, :, None] * nbu + iu[:, None, :]
-            local = np.take(self._flat, flat_index, axis=0).reshape(len(uu), kv + 1, -1)
-            # Contract v, then u, as batched matrix products (3-5x faster than einsum here).
-            m = order + 1
-            along_v = np.matmul(bv.transpose(2, 0, 1), local)  # (n, b, i*3)
-            along_v = along_v.reshape(len(uu), m, ku + 1, 3).transpose(0, 2, 1, 3)
-            both = np.matmul(bu.transpose(2, 0, 1), along_v.reshape(len(uu), ku + 1, m * 3))
-            out[:, :, lo : lo + _CHUNK] = both.reshape(len(uu), m, m, 3).transpose(1, 2, 0, 3)
+            bu = _basis_derivatives(tu, ku, su, uu, order)  # (n, m, ku+1)
+            bv = _basis_derivatives(tv, kv, sv, vv, order)  # (n, m, kv+1)
+            # The (ku+1) x (kv+1) control points acting at each point: ku + 1 window rows, (n,
+            # ku+1, (kv+1)*3). Contract u, then v, as batched matrix products (3-5x faster than
+            # einsum); the (n, a, b, 3) result goes to contiguous [a, b] blocks (the callers'
+            # row-wise products on strided blocks are 4x slower).
+            rows = ((su - ku) * nbv + (sv - kv))[:, None] + offsets[None, :]
+            local = np.take(self._windows, rows, axis=0)
+            along_u = np.matmul(bu, local).reshape(n, m, kv + 1, 3)
+            out[:, :, lo : lo + _CHUNK] = np.matmul(bv[:, None], along_u).transpose(1, 2, 0, 3)
         return out
 
     def evaluate(self, u, v, du: int = 0, dv: int = 0) -> np.ndarray:
@@ -449,6 +505,50 @@ class BladeSurface:
         out = bu @ along_v.reshape(len(along_v), -1)  # sparse (n_u, n_basis_u) times dense
         return np.asarray(out).reshape(len(u), len(v), 3).transpose(1, 0, 2)
 
+    def grid_derivatives(self, u, v, order: int = 1) -> np.ndarray:
+        """All partial derivatives up to ``order`` on the tensor grid u (n_u,) x v (n_v,).
+
+        The grid form of :meth:`derivatives` (the basis functions once per u and once per v,
+        then a dense product along v and a sparse one along u): for the meshes and probes of
+        ``io.cad``, 10-50x faster than evaluating the grid point by point.
+
+        Returns
+        -------
+        (order + 1, order + 1, n_v, n_u, 3) float
+            ``[a, b]`` is d^(a+b) S / du^a dv^b.
+        """
+        from scipy.sparse import csr_array
+
+        u = self._wrap_u(np.atleast_1d(np.asarray(u, dtype=np.float64)))
+        v = self._clip_v(np.atleast_1d(np.asarray(v, dtype=np.float64)))
+        if u.ndim != 1 or v.ndim != 1:
+            raise ValueError(f"u and v must be 1-D, got {u.shape} and {v.shape}")
+        ku, kv = self.degree_u, self.degree_v
+        nbu, nbv = self._padded.shape[:2]
+        m = order + 1
+        su = _find_span(self.knots_u, ku, nbu, u)
+        sv = _find_span(self.knots_v, kv, nbv, v)
+        bu = _basis_derivatives(self.knots_u, ku, su, u, order)  # (n_u, m, ku+1)
+        bv = _basis_derivatives(self.knots_v, kv, sv, v, order)  # (n_v, m, kv+1)
+        by_v = self._padded.transpose(1, 0, 2).reshape(nbv, nbu * 3)
+
+        def sparse(basis, span, k, n_basis):  # (n, n_basis) with the k + 1 functions of each row
+            n = len(span)
+            columns = (span[:, None] - k + np.arange(k + 1)[None, :]).ravel()
+            return csr_array((basis.ravel(), columns, np.arange(0, n * (k + 1) + 1, k + 1)),
+                             shape=(n, n_basis))
+
+        # Sparse products throughout (no BLAS: OpenBLAS threads cost more than these products).
+        out = np.empty((m, m, len(v), len(u), 3))
+        for b in range(m):
+            # the iso-curve control points of each v: (n_v, nbu, 3) -> (nbu, n_v * 3)
+            along_v = np.asarray(sparse(bv[:, b, :], sv, kv, nbv) @ by_v)
+            along_v = along_v.reshape(len(v), nbu, 3).transpose(1, 0, 2).reshape(nbu, -1)
+            for a in range(m):
+                grid = np.asarray(sparse(bu[:, a, :], su, ku, nbu) @ along_v)
+                out[a, b] = grid.reshape(len(u), len(v), 3).transpose(1, 0, 2)
+        return out
+
     def sample_grid(self, n_u: int, n_v: int) -> np.ndarray:
         """Points on a regular (n_v, n_u) parameter grid, see :meth:`grid_parameters`."""
         return self.evaluate_grid(*self.grid_parameters(n_u, n_v))
@@ -475,7 +575,7 @@ class BladeSurface:
         trailing edge, the nearest seed of a point near it could lie on the other side (measured:
         4 spacings still let 2 in 1e5 points near a 0.12 mm edge radius take the wrong side).
         """
-        cached = self._seed_cache.get("parameters")
+        cached = self._cache.get("parameters")
         if cached is not None:
             return cached
         (u0, u1), (v0, v1) = self.domain_u, self.domain_v
@@ -497,21 +597,52 @@ class BladeSurface:
         knots_v = np.unique(self.knots_v[(self.knots_v >= v0) & (self.knots_v <= v1)])
         rows = max(rows, 4 * (len(knots_v) - 1))
         vs = np.linspace(v0, v1, rows + 1)
-        self._seed_cache["parameters"] = (us, vs)
+        self._cache["parameters"] = (us, vs)
         return us, vs
 
     def _seed_tree(self) -> cKDTree:
         """KD-tree of the surface points on the seed grid (built once per surface)."""
-        tree = self._seed_cache.get("tree")
+        tree = self._cache.get("tree")
         if tree is None:
             tree = cKDTree(self.evaluate_grid(*self._seed_parameters()).reshape(-1, 3))
-            self._seed_cache["tree"] = tree
+            self._cache["tree"] = tree
         return tree
+
+    def height_map(self) -> tuple[np.ndarray, float] | None:
+        """``(a, b)`` with ``v = a . S(u, v) + b`` on the whole surface, or None.
+
+        A loft has it with ``a`` = the frame axis, ``b`` = 0 (v = height), and so has the surface
+        of its STEP or IGES file: every iso-curve v = const is then a plane section. It holds on
+        the whole surface when it holds at the control points (``a . S + b`` is the spline with the
+        control values ``a . P_ij + b``, and v the one with the Greville abscissae of v): checked
+        there, to ``_HEIGHT_TOL`` of the surface's size, after a least-squares fit of (a, b).
+        Computed once per surface.
+        """
+        if "height" in self._cache:
+            return self._cache["height"]
+        cp = self.control_points
+        n_u, n_v = cp.shape[:2]
+        kv = self.degree_v
+        greville = np.array([self.knots_v[j + 1 : j + kv + 1].mean() for j in range(n_v)])
+        points = cp.reshape(-1, 3)
+        centre = points.mean(axis=0)
+        target = np.broadcast_to(greville, (n_u, n_v)).ravel()
+        design = np.c_[points - centre, np.ones(len(points))]
+        coef = np.linalg.lstsq(design, target, rcond=None)[0]
+        scale = max(1.0, float(np.abs(points).max()))
+        result = None
+        if (np.linalg.norm(coef[:3]) > 0
+                and float(np.abs(design @ coef - target).max()) <= _HEIGHT_TOL * scale):
+            a = coef[:3].copy()
+            result = (a, float(coef[3] - a @ centre))
+        self._cache["height"] = result
+        return result
 
     def project(
         self, points3, *, initial=None, iterations: int = 30, tol: float = 1e-11,
+        method: str = "auto",
     ) -> SurfaceProjection:
-        """Closest points on the surface, vectorised: KD-tree seeds on a grid, then Newton.
+        """Closest points on the surface, vectorised: seeds, then safeguarded Newton.
 
         Parameters
         ----------
@@ -519,11 +650,14 @@ class BladeSurface:
             Query points.
         initial : ((N,) float, (N,) float), optional
             Starting parameters (u, v) when they are known (a point made from a known place on the
-            surface); otherwise the nearest point of a seed grid.
+            surface); otherwise seeds as below.
         iterations : int
             Most Newton steps.
         tol : float
             A point has converged when its step moves the foot less than this (mm).
+        method : str
+            ``auto``: by rows where that applies (below), else generic. ``rows`` (raises
+            ValueError where it does not apply) or ``generic`` force one.
 
         Returns
         -------
@@ -532,25 +666,56 @@ class BladeSurface:
 
         Notes
         -----
-        Newton on ``f(u, v) = |S(u, v) - q|^2 / 2``: gradient ``(r.Su, r.Sv)``, Hessian
-        ``[[Su.Su + r.Suu, Su.Sv + r.Suv], [., Sv.Sv + r.Svv]]`` with ``r = S - q``; where the
-        Hessian is not positive definite the Gauss-Newton matrix (without the ``r.`` terms) is used.
-        Safeguards: each step is clipped to one seed spacing (a seed cannot jump to the other sheet
-        of a thin blade); a step that increases the distance is undone and the point's step limit
-        cut to a quarter of it, to grow back after good steps (a trust region); a foot on a v boundary with the gradient pointing out of the domain moves in u
-        only; the result is never worse than its start. Near a thin edge the nearest seeds can lie
-        on both sides: when one of the 8 nearest seeds is more than 4 seed spacings round the
-        section from the nearest, a second Newton starts there and the closer foot is kept.
+        **By rows** (a surface with v = height, :meth:`height_map`, and points that come in rows
+        of equal height, such as the samples of another loft: ``compare``'s error map). Each
+        point's plane is the iso-curve v = a . q + b, so its seed is the nearest control point of
+        that plane section (a KD-tree a row; one control point a knot span puts the nearest on
+        the right side of a thin edge), refined to the vertex of the parabola through it and its
+        neighbours, and v starts at the point's own height. Newton in (u, v) (the same
+        equations as below) from there: a step that made the distance grow is halved back at
+        the next evaluation; a u step is clipped to two seed spacings, the v step to the same
+        foot motion; at a v bound with the step pointing out, u alone moves. The values
+        evaluated before the last (converged) step are the result, so no evaluation is wasted.
+        A point that does not converge goes on with the generic Newton (``n_generic``). Three
+        evaluations a point typically: compare's 1e5 samples in 0.7 s CPU on this (busy, 2-core)
+        machine, against 1.3 s for the generic method with its seed grid (0.9 s once built).
 
-        Tested against brute force on 1e5 points up to 0.1 mm from a surface with 0.12 mm edge
-        radii. Much farther from a tight edge than its radius the distance has several local
-        minima round it, and a point may (about 1 in 2e4 at 0.3 mm) end on the wrong one.
+        **Generic** (any surface and points). KD-tree seeds on a grid fine enough that a twisted
+        blade's sections do not slide sideways past a thin edge between seed rows (built once
+        per surface), then Newton on ``f(u, v) = |S(u, v) - q|^2 / 2``: gradient ``(r.Su, r.Sv)``,
+        Hessian ``[[Su.Su + r.Suu, Su.Sv + r.Suv], [., Sv.Sv + r.Svv]]`` with ``r = S - q``; where
+        the Hessian is not positive definite the Gauss-Newton matrix (without the ``r.`` terms) is
+        used. Safeguards: each step is clipped to one seed spacing (a seed cannot jump to the
+        other sheet of a thin blade); a step that increases the distance is undone and the
+        point's step limit cut to a quarter of it, to grow back after good steps (a trust region);
+        a foot on a v boundary with the gradient pointing out of the domain moves in u only; the
+        result is never worse than its start. Near a thin edge the nearest seeds can lie on both
+        sides: when one of the 8 nearest seeds is more than 4 seed spacings round the section
+        from the nearest, a second Newton starts there and the closer foot is kept.
+
+        Both are tested against brute force on 2e4 points up to 0.1 mm from a surface with 0.12
+        mm edge radii, and against OCP's GeomAPI_ProjectPointOnSurf. Much farther from a tight
+        edge than its radius the distance has several local minima round it, and a point may
+        (about 1 in 2e4 at 0.3 mm) end on the wrong one.
         """
         q = np.asarray(points3, dtype=np.float64)
         if q.ndim != 2 or q.shape[1] != 3:
             raise ValueError(f"points3 must have shape (N, 3), got {q.shape}")
         if not np.all(np.isfinite(q)):
             raise ValueError("points3 contains NaN or infinite values")
+        if method not in ("auto", "rows", "generic"):
+            raise ValueError(f"method must be 'auto', 'rows' or 'generic', got {method!r}")
+        if len(q) == 0:
+            empty = np.zeros(0)
+            return SurfaceProjection(u=empty, v=empty.copy(), foot=np.zeros((0, 3)),
+                                     signed_distance=empty.copy())
+        if initial is None and method != "generic":
+            by_rows = self._project_rows(q, iterations, tol)
+            if by_rows is not None:
+                return by_rows
+            if method == "rows":
+                raise ValueError("the row projection needs a surface whose v is a height "
+                                 "(height_map) and points in rows of equal height")
         us, vs = self._seed_parameters()
         cap = (float(np.max(np.diff(us))), float(np.max(np.diff(vs))))
         alternative = None
@@ -577,12 +742,171 @@ class BladeSurface:
                       < np.linalg.norm(d[0, 0, rows] - q[rows], axis=1))
             u[rows[better]], v[rows[better]] = ua[better], va[better]
             d[:, :, rows[better]] = da[:, :, better]
-        foot = d[0, 0]
-        dist = np.linalg.norm(q - foot, axis=1)
-        normal = np.cross(d[1, 0], d[0, 1])
-        side = np.einsum("ij,ij->i", q - foot, normal)
-        signed = np.where(side < 0, -dist, dist)
-        return SurfaceProjection(u=u, v=v, foot=foot, signed_distance=signed)
+        foot = np.ascontiguousarray(d[0, 0])
+        return SurfaceProjection(u=u, v=v, foot=foot,
+                                 signed_distance=_signed(q, foot, d[1, 0], d[0, 1]),
+                                 n_generic=len(q))
+
+    def _row_levels(self, q: np.ndarray):
+        """Rows of the query points: (row of each point, v of each row, v of each point, the
+        points in order of v), or None when the surface's v is not a height or the points do not
+        come in rows (more rows than ``_ROW_LEVELS`` and than a ``_ROW_POINTS``-th of them)."""
+        hm = self.height_map()
+        if hm is None:
+            return None
+        a, b = hm
+        v_lo, v_hi = self.domain_v
+        h = np.clip(q @ a + b, v_lo, v_hi)
+        order = np.argsort(h, kind="stable")
+        hs = h[order]
+        new = np.r_[True, np.diff(hs) > _ROW_EPS * max(1.0, v_hi - v_lo)]
+        n_levels = int(new.sum())
+        if n_levels > max(_ROW_LEVELS, len(q) // _ROW_POINTS):
+            return None
+        level = np.empty(len(q), dtype=np.int64)
+        level[order] = np.cumsum(new) - 1
+        return level, hs[new], h, order
+
+    def _row_seeds(self, q, level, heights, order):
+        """Seed u of each point: the nearest control point of its row's plane section (iso-curve
+        at the row's height), refined by the parabola through the squared distances of it and its
+        two neighbours (at their Greville abscissae). Returns (u, cap_u)."""
+        ku = self.degree_u
+        tu = self.knots_u
+        nbu, nbv = self._padded.shape[:2]
+        n_cp = len(self.control_points) if self.periodic_u else nbu
+        cum = np.concatenate([[0.0], np.cumsum(tu)])
+        greville = (cum[ku + 1 : ku + 1 + n_cp] - cum[1 : 1 + n_cp]) / ku  # mean of t[i+1..i+k]
+        closed = self.periodic_u  # the control polygon itself closes only when periodic
+        by_v = self._padded.transpose(1, 0, 2).reshape(nbv, -1)  # (n_v, n_u * 3)
+        bounds = np.searchsorted(level[order], np.arange(len(heights) + 1))
+        u = np.empty(len(q))
+        block = max(1, 2_000_000 // (3 * n_cp))  # levels whose control polygons are built at once
+        for lo in range(0, len(heights), block):
+            hi = min(lo + block, len(heights))
+            basis = BSpline.design_matrix(heights[lo:hi], self.knots_v, self.degree_v)  # sparse
+            polygons = np.asarray(basis @ by_v).reshape(hi - lo, nbu, 3)[:, :n_cp].reshape(-1, 3)
+            sel = order[bounds[lo] : bounds[hi]]
+            k = np.empty(len(sel), dtype=np.int64)
+            for j in range(lo, hi):
+                a, b = bounds[j] - bounds[lo], bounds[j + 1] - bounds[lo]
+                part = polygons[(j - lo) * n_cp : (j - lo + 1) * n_cp]
+                k[a:b] = cKDTree(part, balanced_tree=False, compact_nodes=False).query(q[sel[a:b]])[1]
+            if closed:
+                km, kp = (k - 1) % n_cp, (k + 1) % n_cp
+            else:
+                km, kp = np.maximum(k - 1, 0), np.minimum(k + 1, n_cp - 1)
+            base = (level[sel] - lo) * n_cp
+            pts = q[sel]
+            fm = ((polygons[base + km] - pts) ** 2).sum(axis=1)
+            f0 = ((polygons[base + k] - pts) ** 2).sum(axis=1)
+            fp = ((polygons[base + kp] - pts) ** 2).sum(axis=1)
+            u[sel] = _parabola_vertex(greville, k, km, kp, fm, f0, fp, self.domain_u, closed)
+        step = np.diff(np.r_[greville, greville[0] + (tu[nbu] - tu[ku])] if closed else greville)
+        return self._wrap_u(u), 2.0 * float(np.max(step))
+
+    def _project_rows(self, q, iterations, tol) -> SurfaceProjection | None:
+        rows = self._row_levels(q)
+        if rows is None:
+            return None
+        level, heights, v, order = rows
+        u, cap_u = self._row_seeds(q, level, heights, order)
+        u, v, foot, su, sv, converged = self._newton_rows(q, u, v, cap_u, iterations, tol)
+        n_generic = 0
+        if not converged.all():
+            # Left over (out of iterations): the generic Newton from where they are.
+            bad = np.flatnonzero(~converged)
+            n_generic = len(bad)
+            us, vs = self._seed_parameters()
+            cap = (float(np.max(np.diff(us))), float(np.max(np.diff(vs))))
+            ub, vb, d = self._newton(q[bad], u[bad], v[bad], cap, iterations, tol)
+            u[bad], v[bad] = ub, vb
+            foot[bad], su[bad], sv[bad] = d[0, 0], d[1, 0], d[0, 1]
+        return SurfaceProjection(u=u, v=v, foot=foot, signed_distance=_signed(q, foot, su, sv),
+                                 n_generic=n_generic)
+
+    def _newton_rows(self, q, u, v, cap_u, iterations, tol):
+        """The Newton of the row projection (see :meth:`project`) from (u, v).
+
+        Returns u, v, the feet S, Su, Sv there (all evaluated), and which points converged.
+        """
+        n = len(q)
+        v_lo, v_hi = self.domain_v
+        u, v = u.copy(), v.copy()
+        prev_u, prev_v = u.copy(), v.copy()
+        prev_f = np.full(n, np.inf)
+        last_su, last_sv = np.zeros(n), np.zeros(n)
+        foot = np.empty((n, 3))
+        su_out = np.empty((n, 3))
+        sv_out = np.empty((n, 3))
+        finished = np.zeros(n, dtype=bool)
+        active = np.arange(n)
+        round_off = 128 * np.finfo(float).eps * max(1.0, float(np.abs(self.control_points).max()))
+        for _ in range(iterations):
+            if active.size == 0:
+                break
+            d = self.derivatives(u[active], v[active], 2)
+            S, Su, Sv, Suu, Suv, Svv = d[0, 0], d[1, 0], d[0, 1], d[2, 0], d[1, 1], d[0, 2]
+            r = S - q[active]
+            f = _dot(r, r)
+            a11, a12, a22 = _dot(Su, Su), _dot(Su, Sv), _dot(Sv, Sv)
+            # Uphill: beyond the round-off of f = |S - q|^2 (|S - q| is off by ~eps |S|).
+            pf = prev_f[active]
+            uphill = f > pf * (1 + 1e-12) + np.sqrt(pf) * round_off + 1e-30
+            # Uphill by round-off after a step below the tolerance: converged where it was.
+            stalled = uphill & (np.abs(last_su[active]) * np.sqrt(a11)
+                                + np.abs(last_sv[active]) * np.sqrt(a22) <= 10 * tol)
+            ok = ~uphill
+            # Accepted: keep the values; then the Newton step (computed for all, used where ok).
+            every = not np.any(uphill)
+            acc = active if every else active[ok]
+            if every:
+                foot[acc], su_out[acc], sv_out[acc] = S, Su, Sv
+                prev_f[acc] = f
+            else:
+                foot[acc], su_out[acc], sv_out[acc] = S[ok], Su[ok], Sv[ok]
+                prev_f[acc] = f[ok]
+            prev_u[acc], prev_v[acc] = u[acc], v[acc]
+            vv = v[active]
+            g1, g2 = _dot(r, Su), _dot(r, Sv)
+            h11 = a11 + _dot(r, Suu)
+            h12 = a12 + _dot(r, Suv)
+            h22 = a22 + _dot(r, Svv)
+            newton = (h11 > 0) & (h11 * h22 - h12 * h12 > 0)
+            h11 = np.where(newton, h11, a11)
+            h12 = np.where(newton, h12, a12)
+            h22 = np.where(newton, h22, a22)
+            det = h11 * h22 - h12 * h12
+            det = np.where(det > 0, det, 1.0)
+            su = -(h22 * g1 - h12 * g2) / det
+            sv = -(h11 * g2 - h12 * g1) / det
+            pinned = ((vv <= v_lo) & (sv < 0)) | ((vv >= v_hi) & (sv > 0))
+            su = np.where(pinned, -g1 / h11, su)
+            sv = np.where(pinned, 0.0, sv)
+            clipped = np.abs(su) > cap_u
+            if np.any(clipped):  # a clipped u step: the best v step for that u step
+                su = np.clip(su, -cap_u, cap_u)
+                sv_c = np.where(pinned, 0.0, -(g2 + h12 * su) / np.where(h22 > 0, h22, 1.0))
+                sv = np.where(clipped, sv_c, sv)
+            limit = cap_u * np.sqrt(a11 / np.maximum(a22, 1e-300))  # the same foot motion
+            sv = np.clip(vv + np.clip(sv, -limit, limit), v_lo, v_hi) - vv
+            moved = np.sqrt(a11) * np.abs(su) + np.sqrt(a22) * np.abs(sv)
+            # Uphill: go back half way from the last accepted point, evaluate again next time.
+            if not every:
+                back = active[uphill]
+                half_u, half_v = 0.5 * last_su[back], 0.5 * last_sv[back]
+                last_su[back], last_sv[back] = half_u, half_v
+                u[back] = self._wrap_u(prev_u[back] + half_u)
+                v[back] = prev_v[back] + half_v
+                su, sv, vv = su[ok], sv[ok], vv[ok]
+            last_su[acc], last_sv[acc] = su, sv
+            u[acc] = self._wrap_u(u[acc] + su)
+            v[acc] = vv + sv
+            done = stalled | (ok & (moved <= tol))
+            finished[active[done]] = True
+            active = active[~done]
+        converged = finished & np.isfinite(prev_f)
+        return prev_u, prev_v, foot, su_out, sv_out, converged
 
     def _newton(self, q, u, v, cap, iterations, tol):
         """Safeguarded Newton iterations of :meth:`project` from (u, v).
@@ -598,6 +922,7 @@ class BladeSurface:
         last_u, last_v = np.zeros(n), np.zeros(n)  # the last step taken
         v_lo, v_hi = self.domain_v
         active = np.arange(n)
+        round_off = 64 * np.finfo(float).eps * max(1.0, float(np.abs(self.control_points).max()))
         for _ in range(iterations):
             if active.size == 0:
                 break
@@ -607,8 +932,10 @@ class BladeSurface:
             if start_dist is None:
                 start_dist = dist.copy()
             # A trust region: undo a step that went uphill (Newton overshooting near a tight edge)
-            # and allow a quarter of it next; after a good step the limit grows back.
-            uphill = dist > best[active] * (1 + 1e-12) + 1e-15
+            # and allow a quarter of it next; after a good step the limit grows back. Uphill means
+            # beyond the round-off of the distance (~eps |S|): below it, a converged point would
+            # crawl on, undoing round-off "uphill" steps, to the last iteration.
+            uphill = dist > best[active] * (1 + 1e-12) + round_off
             good = active[~uphill]
             trust[good] = np.minimum(2 * trust[good], 1.0)
             if np.any(uphill):
@@ -751,8 +1078,11 @@ def _measure_tables(curve: BSpline, bounds: np.ndarray, per_span: int = 2):
 
 def _measure_rate(curve: BSpline, t: np.ndarray, weights) -> np.ndarray:
     """d mu / dt = w_s |p'| + w_k |p' x p''| / |p'|^2, the measure's density in the parameter."""
-    d1, d2 = curve(t, 1), curve(t, 2)
+    d1 = curve(t, 1)
     speed = np.linalg.norm(d1, axis=-1)
+    if weights[1] == 0:  # arc length (the resampling's inversions): no second derivative
+        return weights[0] * speed
+    d2 = curve(t, 2)
     cross = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0])
     return weights[0] * speed + weights[1] * cross / speed**2
 
@@ -859,7 +1189,7 @@ def resample_sections(
     """
     if n_u < 2 * DEGREE + 2:
         raise ValueError(f"n_u must be at least {2 * DEGREE + 2}, got {n_u}")
-    return _Correspondence.build(curves, joins, starts, turning_weight).sample(n_u)
+    return _Correspondence.build(curves, joins, starts, turning_weight).sample(n_u)[:2]
 
 
 @dataclass(frozen=True, slots=True)
@@ -904,13 +1234,15 @@ class _Correspondence:
                 mean_mu[p] += np.interp(phi, length / length[-1], mu) / len(tables)
         return cls(curves, tables, phi, mean_mu, joins is not None)
 
-    def sample(self, n_u: int) -> tuple[np.ndarray, np.ndarray | None]:
+    def sample(self, n_u: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """(samples (S, n_u, 2), part starts or None, the samples' curve parameters (S, n_u))."""
         if self.has_joins:
             counts = _allocate(self.mean_mu[:, -1], n_u, minimum=DEGREE + 1, even=1)  # 1: TE
         else:
             counts = np.array([n_u])
         offsets = np.concatenate([[0], np.cumsum(counts)])
         out = np.empty((len(self.curves), n_u, 2))
+        params = np.empty((len(self.curves), n_u))
         for p in range(len(counts)):
             # The common fractions: even steps of the mean mu. (Their round-off is the same on
             # every section, so it cannot make corresponding points slide between sections.)
@@ -920,11 +1252,13 @@ class _Correspondence:
                 grid, length, _ = parts[p]
                 t = _invert_measure(c, grid, length, (1.0, 0.0), fractions * length[-1])
                 out[i, offsets[p] : offsets[p + 1]] = c(t)
+                params[i, offsets[p] : offsets[p + 1]] = t
         if not self.has_joins:
-            return out, None
+            return out, None, params
         shift = offsets[1] + counts[1] // 2  # the middle of the trailing edge comes first
         out = np.roll(out, -shift, axis=1)
-        return out, np.mod(offsets[:4] - shift, n_u)
+        params = np.roll(params, -shift, axis=1)
+        return out, np.mod(offsets[:4] - shift, n_u), params
 
 
 def _signed_area(points: np.ndarray) -> float:
@@ -932,11 +1266,46 @@ def _signed_area(points: np.ndarray) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
-def _loft_once(correspondence, heights, frame, n_u, degree_v, exponent) -> BladeSurface:
+def _periodic_knots(x: np.ndarray, k: int) -> np.ndarray:
+    """The knots of scipy's periodic interpolant through x (x[-1] = x[0] + period), odd k:
+    ``scipy.interpolate._bsplines._periodic_knots``."""
+    n = len(x)
+    dx = np.diff(x)
+    t = np.zeros(n + 2 * k)
+    t[k:-k] = x
+    for i in range(k):
+        t[k - i - 1] = t[k - i] - dx[-(i % (n - 1)) - 1]
+        t[-k + i] = t[-k + i - 1] + dx[i % (n - 1)]
+    return t
+
+
+def _interp_periodic(x: np.ndarray, y: np.ndarray, k: int = DEGREE) -> BSpline:
+    """``make_interp_spline(x, y, k, bc_type="periodic")`` for many columns of y at once.
+
+    The same spline (knots, layout, coefficients to round-off): the collocation matrix of the
+    periodic basis at x[:-1] (coefficient j + n - 1 is coefficient j) is factored once (sparse
+    LU) for all columns. scipy solves column by column with a dense 4x4 solve each, which with
+    OpenBLAS threads on a busy machine costs 8-20 ms a column: 0.2-0.5 s for a 12-section loft.
+    """
+    from scipy.sparse import csc_array
+    from scipy.sparse.linalg import splu
+
+    if k % 2 != 1:
+        raise ValueError(f"odd degrees only, got {k}")
+    n = len(x)
+    t = _periodic_knots(x, k)
+    basis = BSpline.design_matrix(x[:-1], t, k).tocoo()
+    matrix = csc_array((basis.data, (basis.row, basis.col % (n - 1))), shape=(n - 1, n - 1))
+    c = splu(matrix).solve(np.ascontiguousarray(y[:-1], dtype=np.float64))
+    return BSpline.construct_fast(t, np.vstack([c, c[:k]]), k, extrapolate="periodic")
+
+
+def _loft_once(correspondence, heights, frame, n_u, degree_v, exponent):
+    """One loft at n_u: (surface, the samples' curve parameters (S, n_u), their common u)."""
     if n_u < 2 * DEGREE + 2:
         raise ValueError(f"n_u must be at least {2 * DEGREE + 2}, got {n_u}")
     curves = correspondence.curves
-    samples, part_starts = correspondence.sample(n_u)
+    samples, part_starts, params = correspondence.sample(n_u)
     for i, pts in enumerate(samples):
         if _signed_area(pts) <= 0:
             raise InputError(f"section {i}: the curve runs clockwise; sections must be CCW")
@@ -948,16 +1317,28 @@ def _loft_once(correspondence, heights, frame, n_u, degree_v, exponent) -> Blade
     # call, took 18 ms each at n_u = 768). Same construction as interpolate_closed.
     n_s = len(curves)
     rhs = samples.transpose(1, 0, 2).reshape(n_u, 2 * n_s)
-    fit = make_interp_spline(np.append(u, 1.0), np.vstack([rhs, rhs[:1]]), k=DEGREE,
-                             bc_type="periodic")
+    fit = _interp_periodic(np.append(u, 1.0), np.vstack([rhs, rhs[:1]]))
     t_u = fit.t
     cp2 = fit.c[:n_u].reshape(n_u, n_s, 2).transpose(1, 0, 2)  # (S, n_u, 2) independent
     cp3 = np.stack([frame.to_3d(c, h) for c, h in zip(cp2, heights, strict=True)])  # (S, n_u, 3)
     k_v = min(degree_v, n_s - 1)
-    span = make_interp_spline(heights, cp3.reshape(n_s, -1), k=k_v)
-    cp = span.c.reshape(len(span.c), n_u, 3).transpose(1, 0, 2)
+    t_v, c_v = _interp_span(heights, cp3.reshape(n_s, -1), k_v)
+    cp = c_v.reshape(len(c_v), n_u, 3).transpose(1, 0, 2)
     joins_u = None if part_starts is None else u[part_starts]
-    return BladeSurface(t_u, span.t, DEGREE, k_v, cp, True, joins_u)
+    return BladeSurface(t_u, t_v, DEGREE, k_v, cp, True, joins_u), params, u
+
+
+def _interp_span(x: np.ndarray, y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(knots, coefficients) of ``make_interp_spline(x, y, k)`` (not-a-knot) for many columns.
+
+    The same knots (scipy's choice, from one column), the coefficients from the square
+    collocation matrix by one dense solve (numpy): scipy's banded LAPACK solve of the thousands
+    of columns of a loft (the control points) takes 50-100 ms with OpenBLAS threads on a busy
+    machine, against 1-2 ms.
+    """
+    t = make_interp_spline(x, y[:, :1], k=k).t
+    collocation = BSpline.design_matrix(x, t, k).toarray()
+    return t, np.linalg.solve(collocation, y)
 
 
 def loft_sections(
@@ -1031,6 +1412,14 @@ def loft_sections(
     Piegl & Tiller, The NURBS Book, section 10.3 (skinning); Lyu et al. 2017, section 7 (the repaired
     blade model by lofting the repaired and intact sections).
     """
+    return _loft(curves, heights, frame, joins=joins, starts=starts, n_u=n_u, degree_v=degree_v,
+                 exponent=exponent, tol=tol, max_n_u=max_n_u, stacklevel=3)[0]
+
+
+def _loft(curves, heights, frame, *, joins, starts, n_u, degree_v, exponent, tol=LOFT_TOLERANCE,
+          max_n_u=2048, stacklevel=2):
+    """:func:`loft_sections`, returning (surface, the samples' curve parameters (S, n_u), their
+    common u): the correspondence, for measuring the loft against its sections quickly."""
     curves = [_check_curve(c, i) for i, c in enumerate(curves)]
     h = np.asarray(heights, dtype=np.float64)
     if len(curves) < 2:
@@ -1052,18 +1441,18 @@ def loft_sections(
     n = _round4(max(256, 4 * max(len(c.t) - 2 * c.k - 1 for c in curves)))
     history = []
     while True:
-        surface = _loft_once(correspondence, h, frame, n, degree_v, exponent)
-        worst = float(np.max(loft_residuals(surface, curves, h, frame)))
+        surface, params, u = _loft_once(correspondence, h, frame, n, degree_v, exponent)
+        worst = float(np.max(_loft_residuals_near(surface, curves, h, frame, params, u)))
         history.append((n, worst))
         if worst <= tol:
-            return surface
+            return surface, params, u
         if n >= max_n_u:
             warnings.warn(
                 f"loft: {worst:.3g} mm from a section at n_u = {n}, above the goal of {tol:g} mm "
                 "(the section curves wiggle on a finer scale than n_u resolves)",
-                stacklevel=2,
+                stacklevel=stacklevel + 1,
             )
-            return surface
+            return surface, params, u
         rate = 4.0
         if len(history) > 1:
             (n0, e0), (n1, e1) = history[-2:]
@@ -1134,4 +1523,60 @@ def loft_residuals(
         out[i] = max(
             project_points(iso, there).distance.max(), project_points(c, back).distance.max()
         )
+    return out
+
+
+def _project_near(curve: BSpline, points: np.ndarray, t: np.ndarray, *, iterations: int = 12,
+                  tol: float = 1e-10) -> np.ndarray:
+    """Distances of points from a closed 2D curve, by Newton from parameters t known to be close
+    (their closest point's basin): no seed search. Steps are held within a knot span; a point is
+    done when its step moves the foot less than tol (mm): its distance is then off by ~tol^2."""
+    a, b = float(curve.t[curve.k]), float(curve.t[-curve.k - 1])
+    cap = float(np.max(np.diff(curve.t[curve.k : len(curve.t) - curve.k])))
+    t = a + np.mod(t - a, b - a)
+    active = np.arange(len(t))
+    for _ in range(iterations):
+        tt = t[active]
+        r = curve(tt) - points[active]
+        d1, d2 = curve(tt, 1), curve(tt, 2)
+        g = np.einsum("ij,ij->i", r, d1)
+        gn = np.einsum("ij,ij->i", d1, d1)
+        h = gn + np.einsum("ij,ij->i", r, d2)
+        step = -g / np.where(h > 0, h, gn)
+        step = np.clip(step, -cap, cap)
+        t[active] = a + np.mod(tt + step - a, b - a)
+        active = active[np.abs(step) * np.sqrt(gn) > tol]
+        if active.size == 0:
+            break
+    return np.linalg.norm(curve(t) - points, axis=1)
+
+
+def _unwrapped(t: np.ndarray, period: float) -> np.ndarray:
+    """A parameter sequence that runs once round a closed curve, made increasing."""
+    steps = np.mod(np.diff(t), period)
+    return np.concatenate([[t[0]], t[0] + np.cumsum(steps)])
+
+
+def _loft_residuals_near(surface, curves, heights, frame, params, u, *, per_span: int = 4):
+    """:func:`loft_residuals` of a loft whose sample correspondence is known: sample j of
+    section i lies at parameter ``params[i, j]`` of the curve and ``u[j]`` of the surface. Each
+    probe's closest point is then found by Newton from its corresponding parameter (interpolated
+    between the samples' pairs), not searched for: the same distances (to ~1e-15 mm), 5-10x
+    faster."""
+    out = np.empty(len(curves))
+    u_ext = np.append(u, 1.0)
+    for i, (c, h) in enumerate(zip(curves, np.asarray(heights, dtype=np.float64), strict=True)):
+        iso3 = surface.iso_v(h)
+        uv, _ = frame.to_plane(iso3.c)
+        iso = BSpline.construct_fast(iso3.t, uv, iso3.k, extrapolate=iso3.extrapolate)
+        a, b = float(c.t[c.k]), float(c.t[-c.k - 1])
+        period = b - a
+        tj = _unwrapped(params[i], period)
+        t_ext = np.append(tj, tj[0] + period)
+        s = _span_samples(c.t, c.k, per_span)  # curve parameters: to the surface's u
+        s_rel = tj[0] + np.mod(s - tj[0], period)
+        there_u = np.interp(s_rel, t_ext, u_ext)
+        w = _span_samples(iso.t, iso.k, per_span)  # surface u: to the curve's parameters
+        back_t = np.interp(np.mod(w, 1.0), u_ext, t_ext)
+        out[i] = max(_project_near(iso, c(s), there_u).max(), _project_near(c, iso(w), back_t).max())
     return out

@@ -58,11 +58,28 @@ def run(args) -> int:
                               defect=defect, points_per_part="density", seed=args.seed)
     stage["simulate"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run = run_repair(files.measurement_path, out, quiet=False)
+    # The first imports of OpenCASCADE and matplotlib (about 1.5 s together here) on their own
+    # line, not in the times of the export and the first figure.
+    try:
+        from bladerepair.io.cad import _occ
+
+        _occ()
+    except ImportError:
+        pass
+    import bladerepair.report.figures  # noqa: F401
+
+    stage["imports (OCC, matplotlib)"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    # No report.html from the repair: compare writes it, with the error map, right after.
+    run = run_repair(files.measurement_path, out, quiet=False, report=False)
     stage["repair (all stages)"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     comparison = compare_dir(out, files.design_path, surface=run.surface)
     stage["compare"] = time.perf_counter() - t0
+    parts = comparison.timings
+    for name in ("design", "project", "error_map", "overlay", "report"):
+        if name in parts:
+            stage[f"  compare: {name}"] = parts[name]
 
     doc = comparison.document
     rep, whole = doc["repaired"], doc["all"]
@@ -78,4 +95,6 @@ def run(args) -> int:
     print(f"{'stage':<28}{'seconds':>10}")
     for name, sec in {**run.timings, **stage}.items():
         print(f"{name:<28}{sec:>10.3f}")
+    total = sum(sec for name, sec in stage.items() if not name.startswith(" "))
+    print(f"{'total':<28}{total:>10.3f}")
     return 0

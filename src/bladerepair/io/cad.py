@@ -6,10 +6,12 @@
   periodic surface stays periodic (OCC stores it clamped in the file and rebuilds the periodic
   form on reading). Read back, STEP (17 significant digits) is within 5e-11 mm of the surface
   written, IGES (10 digits) within 2e-8 mm on the 70 mm compressor blade, 5e-8 mm on the 280 mm
-  fan blade (measured).
+  fan blade (measured). The face is built once per surface and kept with it
+  (:func:`to_occ_face`): the STEP and the IGES file of one surface convert it once.
 * :func:`write_stl`: a triangulation (:func:`triangulate`) within a stated chordal tolerance,
   closed round the section (the seam vertices are shared) and capped at both ends, so the mesh of
-  a lofted blade is watertight.
+  a lofted blade is watertight. Grid, probes and normals are evaluated on tensor grids
+  (:meth:`~bladerepair.surface.BladeSurface.grid_derivatives`).
 * :func:`read_surface`, :func:`read_surfaces`: the B-spline face(s) of a STEP or IGES file as
   :class:`~bladerepair.surface.BladeSurface`, oriented with the normal out of the material
   (``compare`` reads a design file with them).
@@ -50,7 +52,7 @@ __all__ = [
 
 #: Default largest distance of the STL triangles from the surface (mm): 1 µm, the loft's own
 #: accuracy goal, so the mesh is as good as the surface for inspection; the 70 mm compressor
-#: blade then takes 5e4 triangles (2.5 MB, 0.6 s; 0.01 mm: 5e3). float32 vertices round by less
+#: blade then takes 7e4 triangles (3.6 MB, 0.3 s; 0.01 mm: 5e3). float32 vertices round by less
 #: than 2e-5 mm up to 300 mm, and equal vertices round equally, so the mesh stays closed.
 DEFAULT_CHORDAL_TOLERANCE = 1e-3
 
@@ -132,14 +134,25 @@ def to_occ(surface: BladeSurface):
 
 
 def to_occ_face(surface: BladeSurface):
-    """A ``TopoDS_Face`` on the whole surface (natural bounds), as the STEP and IGES writers want."""
+    """A ``TopoDS_Face`` on the whole surface (natural bounds), as the STEP and IGES writers want.
+
+    Built once per surface (a surface is immutable; the face is kept with it), so that writing
+    STEP and IGES of one surface converts it once.
+    """
+    cache = getattr(surface, "_cache", None)
+    face = None if cache is None else cache.get("occ_face")
+    if face is not None:
+        return face
     _occ()
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
 
     maker = BRepBuilderAPI_MakeFace(to_occ(surface), FACE_TOLERANCE)
     if not maker.IsDone():
         raise ExportError("OpenCASCADE could not build a face on the surface")
-    return maker.Face()
+    face = maker.Face()
+    if cache is not None:
+        cache["occ_face"] = face
+    return face
 
 
 def from_occ(occ_surface) -> BladeSurface:
@@ -431,16 +444,14 @@ def _curvature_densities(surface: BladeSurface, tolerance: float):
     fine_u = _fine_parameters(surface.knots_u, u0, u1, 4)
     fine_v = _fine_parameters(surface.knots_v, v0, v1, 16)
     across_v, across_u = np.linspace(v0, v1, 9), np.linspace(u0, u1, 257)
-    uu, vv = np.meshgrid(fine_u, across_v)
-    d = surface.derivatives(uu.ravel(), vv.ravel(), 2)
+    d = surface.grid_derivatives(fine_u, across_v, 2)  # (3, 3, 9, n_fine_u, 3)
     n = np.cross(d[1, 0], d[0, 1])
-    big_l = np.abs(np.einsum("ij,ij->i", d[2, 0], n)) / np.linalg.norm(n, axis=1)
-    uu, vv = np.meshgrid(across_u, fine_v)
-    d = surface.derivatives(uu.ravel(), vv.ravel(), 2)
+    big_l = np.abs(np.einsum("vij,vij->vi", d[2, 0], n)) / np.linalg.norm(n, axis=2)
+    d = surface.grid_derivatives(across_u, fine_v, 2)  # (3, 3, n_fine_v, 257, 3)
     n = np.cross(d[1, 0], d[0, 1])
-    big_n = np.abs(np.einsum("ij,ij->i", d[0, 2], n)) / np.linalg.norm(n, axis=1)
-    density_u = np.sqrt(big_l.reshape(len(across_v), -1).max(axis=0) / (4 * tolerance))
-    density_v = np.sqrt(big_n.reshape(len(fine_v), -1).max(axis=1) / (4 * tolerance))
+    big_n = np.abs(np.einsum("vij,vij->vi", d[0, 2], n)) / np.linalg.norm(n, axis=2)
+    density_u = np.sqrt(big_l.max(axis=0) / (4 * tolerance))
+    density_v = np.sqrt(big_n.max(axis=1) / (4 * tolerance))
     return fine_u, density_u, fine_v, density_v
 
 
@@ -468,30 +479,69 @@ def _side_triangles(surface, u, v, closed_u):
     tri_ac = np.stack([np.c_[a, b, c], np.c_[a, c, d]], axis=1)
     tri_bd = np.stack([np.c_[a, b, d], np.c_[b, c, d]], axis=1)
     tris = np.where(use_ac[:, None, None], tri_ac, tri_bd).reshape(-1, 3)
-    return flat, tris
+    return points, tris, use_ac.reshape(n_v - 1, cols)
 
 
-def _chordal_error(surface: BladeSurface, vertices, triangles, u, v) -> float:
-    """Largest distance from the surface of the triangles' centroids and edge midpoints (mm)."""
-    p = vertices[triangles]  # (F, 3, 3)
-    n_u = len(u)
-    tu = u[triangles % n_u]
-    tv = v[triangles // n_u]
-    if surface.closed_u:  # unwrap triangles across the seam before averaging their u
-        a, b = surface.domain_u
-        low = tu < a + 0.5 * (b - a)
-        crosses = (tu.max(axis=1) - tu.min(axis=1)) > 0.5 * (b - a)
-        tu = np.where(crosses[:, None] & low, tu + (b - a), tu)
-    pairs = [(0, 1, 2), (0, 1), (1, 2), (2, 0)]
-    probes = np.concatenate([p[:, list(k)].mean(axis=1) for k in pairs])
-    pu = np.concatenate([tu[:, list(k)].mean(axis=1) for k in pairs])
-    pv = np.concatenate([tv[:, list(k)].mean(axis=1) for k in pairs])
+def _grid_feet(surface: BladeSurface, u, v):
+    """Surface points and unit normals on the grid u x v: (n_v, n_u, 3) each."""
+    d = surface.grid_derivatives(u, v, 1)
+    normal = np.cross(d[1, 0], d[0, 1])
+    return d[0, 0], normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+
+
+def _chordal_error(surface: BladeSurface, points, u, v, use_ac) -> float:
+    """Largest distance from the surface of the triangles' centroids and edge midpoints (mm).
+
+    The probes of the (v, u) grid of ``points`` whose quads are split along ``use_ac`` (a-c,
+    else b-d): the midpoints of the u edges, the v edges and the diagonals, each edge once, and
+    the two centroids of each quad. A probe's parameters are the mean of its vertices'; they lie
+    on tensor grids (u, its midpoints and thirds, times the same in v), where the surface and its
+    normal are evaluated at once (:meth:`BladeSurface.grid_derivatives`).
+    """
+    n_v, n_u = points.shape[:2]
+    cols = n_u if surface.closed_u else n_u - 1
+    ue = np.append(u, surface.domain_u[1]) if surface.closed_u else u  # the seam unwrapped
+    u0, u1 = ue[:cols], ue[1 : cols + 1]
+    v0, v1 = v[:-1], v[1:]
+    col = np.arange(cols)
+    pa, pb = points[:-1, col], points[:-1, (col + 1) % n_u]  # the quads' corners a b c d
+    pc, pd = points[1:, (col + 1) % n_u], points[1:, col]
+    ac = use_ac[..., None]
+    umid, vmid = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+    u13, u23 = (u0 + u0 + u1) / 3, (u0 + u1 + u1) / 3
+    v13, v23 = (v0 + v0 + v1) / 3, (v0 + v1 + v1) / 3
+    probes, feet, normals, pus, pvs = [], [], [], [], []
+
+    def add(p, foot, normal, pu, pv):
+        shape = p.shape[:2]
+        probes.append(p.reshape(-1, 3))
+        feet.append(foot.reshape(-1, 3))
+        normals.append(normal.reshape(-1, 3))
+        pus.append(np.broadcast_to(pu, shape).ravel())
+        pvs.append(np.broadcast_to(pv, shape).ravel())
+
+    # Edge midpoints: u edges (every row), v edges (every column), the quads' diagonals.
+    add(0.5 * (points[:, col] + points[:, (col + 1) % n_u]), *_grid_feet(surface, umid, v),
+        umid[None, :], v[:, None])
+    add(0.5 * (points[:-1] + points[1:]), *_grid_feet(surface, u, vmid), u[None, :], vmid[:, None])
+    add(0.5 * np.where(ac, pa + pc, pb + pd), *_grid_feet(surface, umid, vmid), umid[None, :],
+        vmid[:, None])
+    # Centroids: split a-c, triangles abc (u 2/3, v 1/3) and acd (u 1/3, v 2/3); split b-d,
+    # abd (u 1/3, v 1/3) and bcd (u 2/3, v 2/3).
+    for p_ac, p_bd, (ua, va), (ub, vb) in (
+        (pa + pb + pc, pa + pb + pd, (u23, v13), (u13, v13)),
+        (pa + pc + pd, pb + pc + pd, (u13, v23), (u23, v23)),
+    ):
+        foot_a, normal_a = _grid_feet(surface, ua, va)
+        foot_b, normal_b = _grid_feet(surface, ub, vb)
+        add(np.where(ac, p_ac, p_bd) / 3, np.where(ac, foot_a, foot_b),
+            np.where(ac, normal_a, normal_b), np.where(use_ac, ua[None, :], ub[None, :]),
+            np.where(use_ac, va[:, None], vb[:, None]))
+    probes, foot, normal = (np.concatenate(x) for x in (probes, feet, normals))
+    pu, pv = np.concatenate(pus), np.concatenate(pvs)
     # Each probe lies within the tolerance of the surface, near S(pu, pv): its distance along the
     # normal there is its distance to the surface to second order in the (tiny) tangential offset.
-    d = surface.derivatives(pu, pv, 1)
-    normal = np.cross(d[1, 0], d[0, 1])
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    offset = np.abs(np.einsum("ij,ij->i", probes - d[0, 0], normal))
+    offset = np.abs(np.einsum("ij,ij->i", probes - foot, normal))
     # The largest exactly, by closest-point projection.
     worst = np.argsort(offset)[-_EXACT_PROBES:]
     exact = surface.project(probes[worst], initial=(pu[worst], pv[worst])).signed_distance
@@ -592,8 +642,9 @@ def triangulate(
         u = _spaced(fine_u, refine * density_u, 16)
         u = u[:-1] if surface.closed_u else u
         v = _spaced(fine_v, refine * density_v, 2)
-        vertices, tris = _side_triangles(surface, u, v, surface.closed_u)
-        error = _chordal_error(surface, vertices, tris, u, v)
+        grid, tris, use_ac = _side_triangles(surface, u, v, surface.closed_u)
+        vertices = grid.reshape(-1, 3)
+        error = _chordal_error(surface, grid, u, v, use_ac)
         if error <= chordal_tolerance:
             break
         refine *= 1.1 * np.sqrt(error / chordal_tolerance)

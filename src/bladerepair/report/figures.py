@@ -12,7 +12,8 @@
   before ``compare`` has run).
 
 Figures are :class:`matplotlib.figure.Figure` objects (no pyplot state, so they work under any
-backend and in threads); :func:`save_png` writes one atomically. Each takes 0.1-0.3 s.
+backend and in threads); :func:`save_png` writes one atomically. Each takes 0.2-0.5 s, nearly all
+of it matplotlib's own drawing of axes, ticks and text.
 """
 
 from __future__ import annotations
@@ -41,15 +42,40 @@ _DESIGN = "#222222"
 _REPAIRED = "#1f77b4"
 _GAP = "#d62728"
 _REFERENCE = "#999999"
+#: Titles at the top of their axes, given (nothing is drawn above an axes here): matplotlib then
+#: skips its search for tick labels above the axes, a third of a small figure's drawing time.
+_TITLE_Y = 1.0
+
+
+#: zlib level of the PNG files. The figures are opaque, so they are written as RGB: at level 3
+#: that is as small as matplotlib's RGBA at its level 6 (within 5 %) in half the encoding time.
+PNG_COMPRESS_LEVEL = 3
 
 
 def png_bytes(fig: Figure, *, dpi: int = DPI) -> bytes:
-    """The figure as PNG bytes (Agg canvas, whatever the pyplot backend)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    """The figure as PNG bytes (Agg canvas, whatever the pyplot backend).
 
-    FigureCanvasAgg(fig)
+    The pixels of ``fig.savefig(format="png", dpi=dpi)`` and its metadata (Software, dpi),
+    written by PIL as RGB when the figure is opaque (matplotlib always writes RGBA).
+    """
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image, PngImagePlugin
+
+    canvas = FigureCanvasAgg(fig)
+    old = fig.dpi
+    try:
+        fig.set_dpi(dpi)
+        canvas.draw()
+        rgba = np.asarray(canvas.buffer_rgba())
+    finally:
+        fig.set_dpi(old)
+    opaque = bool(np.all(rgba[..., 3] == 255))
+    image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]) if opaque else rgba)
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
+    image.save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL, pnginfo=info, dpi=(dpi, dpi))
     return buf.getvalue()
 
 
@@ -152,11 +178,12 @@ def error_map_figure(dev, region, outputs) -> Figure:
         gs = np.r_[gs[0] - 1e-3, gs, gs[-1] + 1e-3]
         gh = np.r_[gh[0] - 1e-3 * (h1 - h0), gh, gh[-1] + 1e-3 * (h1 - h0)]
         ax.contour(gs, gh, mask, levels=[0.5], colors="k", linewidths=1.3)
-    # Measured points.
-    for k, s in region.measured_along.items():
-        h = outputs.heights[k]
-        if h0 - 1e-9 <= h <= h1 + 1e-9 and len(s):
-            ax.plot(s, np.full(len(s), h), ".", color="k", markersize=2.2, zorder=3)
+    # Measured points (one artist for all).
+    rows = [(s, np.full(len(s), outputs.heights[k])) for k, s in region.measured_along.items()
+            if h0 - 1e-9 <= outputs.heights[k] <= h1 + 1e-9 and len(s)]
+    if rows:
+        ax.plot(np.concatenate([s for s, _ in rows]), np.concatenate([h for _, h in rows]), ".",
+                color="k", markersize=2.2, zorder=3)
     ax.axvline(0.0, color="k", linewidth=0.6, linestyle=":")
     ax.set_xlim(-0.5, 0.5)
     ax.set_ylim(h0, h1)
@@ -174,7 +201,7 @@ def error_map_figure(dev, region, outputs) -> Figure:
     else:
         head = "no repaired region"
     ax.set_title(f"Normal deviation from the design. {head[0].upper() + head[1:]}; whole surface max "
-                 f"{_fmt_um(np.abs(dev.signed).max())} µm", fontsize=10, pad=8)
+                 f"{_fmt_um(np.abs(dev.signed).max())} µm", fontsize=10, pad=8, y=_TITLE_Y)
     handles = [Line2D([], [], color="k", linewidth=1.3, label="repaired region"),
                Line2D([], [], color="k", marker=".", linestyle="", markersize=4,
                       label="measured points")]
@@ -276,7 +303,7 @@ def sections_overlay_figure(dev, region, outputs, *, n_max: int = 4) -> Figure:
         i = int(np.argmax(focus))
         e = float(err[i])
         ax.set_title(f"section {sid} (h = {outputs.heights[k]:.2f} mm, {outputs.status[k]}): "
-                     f"max {e * 1000:.1f} µm here", fontsize=9)
+                     f"max {e * 1000:.1f} µm here", fontsize=9, y=_TITLE_Y)
         # Inset: a window of half-width 8x the deviation (at least 0.08 mm) round the worst point.
         ax.autoscale_view()
         half = max(0.08, 8.0 * e)
@@ -356,6 +383,7 @@ def repaired_sections_figure(outputs, region=None, *, n_max: int = 4) -> Figure 
                       _plane(outputs, meas) if len(meas) else None, ref2, ref_id)
         unc = outputs.summary_row(sid).get("uncertainty")
         extra = "" if unc is None else f", uncertainty {unc * 1000:.1f} µm"
-        ax.set_title(f"section {sid} (h = {outputs.heights[k]:.2f} mm{extra})", fontsize=9)
+        ax.set_title(f"section {sid} (h = {outputs.heights[k]:.2f} mm{extra})", fontsize=9,
+                     y=_TITLE_Y)
     axes[0].legend(fontsize=6, loc="lower center", framealpha=0.85)
     return fig

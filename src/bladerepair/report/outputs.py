@@ -448,22 +448,48 @@ class Unrolling:
     def along_points(self, polyline3: np.ndarray, along: np.ndarray, points3: np.ndarray) -> np.ndarray:
         """Position along the section of points near a closed polyline (its own ``along``).
 
-        Each point goes to its nearest point on the polyline (segments, in the section plane).
+        Each point goes to its nearest point on the polyline (segments, in the section plane):
+        among the segments at its 8 nearest vertices (a KD-tree), which is the nearest of all
+        segments whenever it is closer than the 8th vertex less half the longest segment (a
+        segment's closest point lies within half its length of a vertex); any other point is
+        checked against every segment. The same segment as the exhaustive search, lowest index
+        first on ties.
         """
         if len(points3) == 0:
             return np.zeros(0)
+        from scipy.spatial import cKDTree
+
         a2, _ = self.frame.to_plane(polyline3)
         q2, _ = self.frame.to_plane(points3)
+        n = len(a2)
         b2 = np.roll(a2, -1, axis=0)
         seg = b2 - a2
         seg_len2 = np.maximum((seg**2).sum(axis=1), 1e-300)
-        rel = q2[:, None, :] - a2[None, :, :]  # (m, n, 2)
-        t = np.clip(np.einsum("mnd,nd->mn", rel, seg) / seg_len2, 0.0, 1.0)
-        foot = a2[None] + t[..., None] * seg[None]
-        dist = ((q2[:, None, :] - foot) ** 2).sum(axis=2)
-        k = np.argmin(dist, axis=1)
+
+        def nearest(q, cand):  # (m, c) candidate segments -> (index, t) of the closest
+            rel = q[:, None, :] - a2[cand]
+            t = np.clip(np.einsum("mcd,mcd->mc", rel, seg[cand]) / seg_len2[cand], 0.0, 1.0)
+            foot = a2[cand] + t[..., None] * seg[cand]
+            dist = ((q[:, None, :] - foot) ** 2).sum(axis=2)
+            # lowest distance, then lowest segment index (as argmin over all segments)
+            best = np.lexsort((cand, dist), axis=1)[:, 0] if cand.shape[1] > 1 else np.zeros(
+                len(q), dtype=np.int64)
+            rows = np.arange(len(q))
+            return cand[rows, best], t[rows, best], dist[rows, best]
+
+        k_near = min(8, n)
+        vd, vi = cKDTree(a2).query(q2, k=k_near)
+        vd, vi = vd.reshape(len(q2), k_near), vi.reshape(len(q2), k_near)
+        cand = np.concatenate([vi, (vi - 1) % n], axis=1)  # segments starting or ending there
+        cand = np.sort(cand, axis=1)
+        k, t, dist = nearest(q2, cand)
+        bound = vd[:, -1] - 0.5 * float(np.sqrt(seg_len2.max()))
+        unsure = (np.sqrt(dist) >= bound) if k_near < n else np.zeros(len(q2), dtype=bool)
+        if np.any(unsure):
+            every = np.broadcast_to(np.arange(n), (int(unsure.sum()), n))
+            k[unsure], t[unsure], _ = nearest(q2[unsure], every)
         step = np.mod(np.roll(along, -1) - along + 0.5, 1.0) - 0.5  # signed, wraps at the TE
-        s = along[k] + t[np.arange(len(k)), k] * step[k]
+        s = along[k] + t * step[k]
         return np.mod(s + 0.5, 1.0) - 0.5
 
 
