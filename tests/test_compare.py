@@ -235,16 +235,27 @@ def test_step_design_gives_the_same_numbers(case, tmp_path):
 
 
 def test_vectorised_projection_matches_the_generic_one(case):
-    """The row projector against BladeSurface.project at random points off the surface."""
+    """The row method of BladeSurface.project (compare's samples) against its generic method."""
     dev = case["result"].deviation
     design = case["result"].design.surface
     frame = Frame.from_axis((0.0, 0.0, 1.0))
-    rows = np.array([3, 40, 100, 180])
-    q = dev.points[rows][:, ::8]
+    # The whole map (the row method that compare carried before missed the closest point by up
+    # to 8e-9 mm here, 1e-4 mm at the demo blade's leading edge; the generic method seeds
+    # independently, on a 3D grid).
+    rows = np.arange(dev.shape[0])
+    q = dev.points
     _, signed, n_fallback = project_onto_design(design, q, dev.heights[rows], frame)
-    generic = design.project(q.reshape(-1, 3)).signed_distance.reshape(signed.shape)
-    assert np.abs(signed - generic).max() < 1e-9
+    assert np.array_equal(signed, dev.signed)
+    generic = design.project(q.reshape(-1, 3), method="generic")
+    assert generic.n_generic == q.size // 3
+    assert np.abs(signed - generic.signed_distance.reshape(signed.shape)).max() < 1e-9
     assert n_fallback == 0
+    q = dev.points[[3, 40, 100, 180]]
+    # the same samples in any order (the rows are found from the heights)
+    order = np.random.default_rng(3).permutation(q.size // 3)
+    shuffled = design.project(q.reshape(-1, 3)[order])
+    assert shuffled.n_generic == 0
+    assert np.abs(shuffled.signed_distance - dev.signed[[3, 40, 100, 180]].ravel()[order]).max() < 1e-12
 
 
 def test_bad_design_path_exits_2_with_one_line(case, tmp_path, capsys):

@@ -24,19 +24,14 @@ stands for its share of the surface, from the sample grid), so that the edges, w
 puts many samples on little area, do not dominate them (``mean_samples`` and ``rms_samples`` are
 the plain sample statistics of ``evaluation.error_stats``). ``n_points`` is the number of samples.
 
-Projection (:func:`project_onto_design`). ``evaluation.normal_deviation`` projects with the
-generic closest-point Newton of :meth:`BladeSurface.project` (about 5-8 s for 1e5 points here). A
-lofted design has ``v = height`` (``surface.py``), so its iso-curve at a sample row's height is the
-plane section there, and in v the surface is a polynomial of degree ``k_v`` on each knot span. For
-each row we therefore build once the curves ``A_m(u) = d^m S / dv^m (u, v_row)``, m = 0..k_v (the
-control points contracted with the v-basis derivatives at v_row); then
-``S(u, v_row + d) = sum_m A_m(u) d^m / m!`` is *exact* on the knot span (one-sided at a knot,
-where only the d^k_v term jumps and |d| is micrometres: a window keeps that error below 1e-12 mm),
-and a Newton step in (u, d) for all 1e5 points at once costs one evaluation of the u-basis
-(Cox-de Boor, vectorised) and a gather of 6 x 4 control points a point. Seeds: the nearest of
-one point a u knot span on the row (a KD-tree a row), refined by a parabola. Points that do not
-converge go to :meth:`BladeSurface.project`. A design whose v is not the height goes to
-:meth:`BladeSurface.project` entirely (correct, about 10x slower).
+Projection (:func:`project_onto_design`): :meth:`bladerepair.surface.BladeSurface.project`, the
+one closest-point solver of the package (``evaluation.normal_deviation`` calls it too). A lofted
+design has ``v = height`` (``surface.py``), so its iso-curve at a sample row's height is the plane
+section there; ``project`` sees that (``BladeSurface.height_map``) and that the samples come in
+rows, seeds each sample on the design's plane section at its own height and runs Newton from
+there (its row method: about 0.7 s for 1e5 samples here). A design whose v is not the height takes the
+generic method (correct, a few times slower); so do the rare samples whose row Newton does not
+converge (``n_fallback`` in ``error.json``).
 
 Feet on the design's lower or upper edge (sample rows at the ends of a design lofted over the same
 sections) are the closest point on that edge, not a normal foot; the difference is second order
@@ -52,7 +47,6 @@ from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import BSpline
-from scipy.spatial import cKDTree
 
 from bladerepair.errors import InputError
 from bladerepair.io.atomic import atomic_write_bytes, atomic_write_json, json_safe
@@ -65,12 +59,14 @@ from bladerepair.report.outputs import (
     surface_v_at_heights,
 )
 from bladerepair.section import Frame
+from bladerepair.surface import _project_near, _unwrapped
 
 __all__ = [
     "Comparison",
     "DesignSurface",
     "DeviationMap",
     "FAR_MEDIAN",
+    "FAR_SHARE",
     "compare_dir",
     "error_document",
     "load_design",
@@ -83,16 +79,14 @@ __all__ = [
 #: wrong part or in the wrong units or position: compare refuses it rather than map noise.
 FAR_MEDIAN = 1.0
 
+#: ... nor one farther than :data:`FAR_MEDIAN` over more than this share (%) of the repaired surface.
+FAR_SHARE = 5.0
+
 #: Default samples round each row of the repaired surface.
 DEFAULT_N_U = 400
 
 #: Default number of rows (about): 400 x 250 = 1e5 samples.
 DEFAULT_N_ROWS = 250
-
-#: Newton stops for a point when its step moves the foot less than this (mm). Convergence is
-#: quadratic, and a foot off by e changes the distance by about e^2 / (2 |Q - P|) + e^2 kappa:
-#: 1e-8 mm leaves errors below 1e-12 mm.
-_STEP_TOL = 1e-8
 
 _DESIGN_SUFFIXES = {".step": "step", ".stp": "step", ".iges": "iges", ".igs": "iges", ".csv": "sections"}
 
@@ -175,9 +169,8 @@ def loft_design_sections(section_ids, points3, frame: Frame | None = None, *,
         Fewer than 2 sections, a section with fewer than 20 points, heights not increasing, a
         section that is not planar.
     """
-    from bladerepair.bspline import project_points
     from bladerepair.errors import FitError
-    from bladerepair.evaluation import design_from_sections
+    from bladerepair.evaluation import _design_loft
 
     ids = np.asarray(section_ids)
     pts = np.asarray(points3, dtype=np.float64)
@@ -202,16 +195,31 @@ def loft_design_sections(section_ids, points3, frame: Frame | None = None, *,
                          f"over {planar[k]:.3g} mm)")
     try:
         ordered = [_in_order(g, frame) for g in groups]
-        surface = design_from_sections(ordered, frame, n_u=n_u)
+        lofted = _design_loft(ordered, frame, n_u=n_u)
     except FitError as exc:
         raise InputError(f"{path}: cannot loft the design sections ({exc})") from None
+    surface = lofted.surface
     fit = 0.0
-    for h, g in zip(heights, ordered, strict=True):
+    for i, h in enumerate(heights):
         iso = surface.iso_v(h)
         iso2 = BSpline.construct_fast(iso.t, frame.to_plane(iso.c)[0], iso.k,
                                       extrapolate=iso.extrapolate)
-        fit = max(fit, float(project_points(iso2, frame.to_plane(g)[0]).distance.max()))
+        # Each point's closest point on the loft's plane section, by Newton from where the
+        # resampling put its curve parameter (surface._loft_residuals_near).
+        start = _near_parameters(lofted, i, lofted.point_params[i])
+        fit = max(fit, float(_project_near(iso2, lofted.points2[i], start).max()))
     return DesignSurface(surface, "sections", Path(path), fit, len(unique), heights)
+
+
+def _near_parameters(lofted, i: int, t: np.ndarray) -> np.ndarray:
+    """Surface u corresponding to the parameters t of section i's curve (between the loft's
+    samples, linearly: close to the closest point's parameter, in its basin)."""
+    c = lofted.curves[i]
+    a, b = float(c.t[c.k]), float(c.t[-c.k - 1])
+    period = b - a
+    tj = _unwrapped(lofted.params[i], period)
+    rel = tj[0] + np.mod(t - tj[0], period)
+    return np.interp(rel, np.append(tj, tj[0] + period), np.append(lofted.u, 1.0))
 
 
 def load_design(path, frame: Frame | None = None) -> DesignSurface:
@@ -222,18 +230,31 @@ def load_design(path, frame: Frame | None = None) -> DesignSurface:
     InputError
         Missing or unreadable file (naming it), an unknown suffix, an unusable design.
     """
+    read = _read_design(path)
+    if isinstance(read, DesignSurface):
+        return read
+    ids, pts, p = read
+    return loft_design_sections(ids, pts, frame, path=p)
+
+
+def _read_design(path):
+    """The design file read and checked, not yet lofted: a :class:`DesignSurface` (STEP/IGES) or
+    ``(ids, points, path)`` of dense sections. Needs no repair folder, so that a bad design is
+    reported before the folder is read."""
     p = Path(path)
     kind = _DESIGN_SUFFIXES.get(p.suffix.lower())
     if kind is None:
         raise InputError(f"--design {p}: expected a STEP (.step, .stp), IGES (.igs, .iges) or "
                          "dense sections CSV (.csv) file")
+    if p.is_dir():
+        raise InputError(f"--design {p}: is a folder, not a file; give the design file")
     if not p.is_file():
         raise InputError(f"--design {p}: no such file")
     if kind == "sections":
         from bladerepair.io.measurement import read_design_sections
 
         ids, pts = read_design_sections(p)
-        return loft_design_sections(ids, pts, frame, path=p)
+        return ids, pts, p
     from bladerepair.io.cad import read_surface
 
     try:
@@ -253,275 +274,12 @@ def _v_is_height(surface, frame: Frame) -> bool:
     return bool(np.abs(h - v[:, None]).max() <= 1e-9 * scale)
 
 
-def _basis_derivatives(x: np.ndarray, t: np.ndarray, k: int, n: int):
-    """The k + 1 nonzero B-spline basis functions at x and their derivatives up to order n.
+def project_onto_design(design, points, row_heights=None, frame: Frame | None = None):
+    """Closest points on the design of rows of points: :meth:`BladeSurface.project`.
 
-    Cox-de Boor values of every degree 0..k on the span of each x (Piegl & Tiller, The NURBS Book,
-    Algorithm A2.2, vectorised over x), derivatives by the recurrence
-    ``N'_{i,p} = p (N_{i,p-1} / (t_{i+p} - t_i) - N_{i+1,p-1} / (t_{i+p+1} - t_{i+1}))``
-    (ibid., eq. 2.7) from the lower degrees. About 10 ms for 1e5 points at k = 5 (scipy's
-    ``design_matrix`` alone takes 40 ms and has no derivatives).
-
-    Parameters
-    ----------
-    x : (N,) float
-        Inside the domain [t[k], t[-k-1]].
-
-    Returns
-    -------
-    first : (N,) int
-        Index of the first nonzero basis function (span - k).
-    ders : (n + 1, N, k + 1) float
-    """
-    n_basis = len(t) - k - 1
-    span = np.clip(np.searchsorted(t, x, side="right") - 1, k, n_basis - 1)
-    m = len(x)
-    left = [None] + [x - t[span + 1 - j] for j in range(1, k + 1)]
-    right = [None] + [t[span + j] - x for j in range(1, k + 1)]
-    # table[p][r]: degree-p function span - p + r (rows contiguous). The denominators are knot
-    # differences t[span + r + 1] - t[span + 1 - j + r] >= t[span + 1] - t[span] > 0.
-    table = [[np.ones(m)]]
-    for j in range(1, k + 1):
-        prev = table[-1]
-        cur = []
-        saved = np.zeros(m)
-        for r in range(j):
-            temp = prev[r] / (right[r + 1] + left[j - r])
-            cur.append(saved + right[r + 1] * temp)
-            saved = left[j - r] * temp
-        cur.append(saved)
-        table.append(cur)
-
-    def raise_degree(lower: list, p: int) -> list:
-        # lower[r]: derivative of degree-(p-1) function span - p + 1 + r, r = 0..p-1
-        out = []
-        for r in range(p + 1):
-            i = span - p + r
-            term = np.zeros(m)
-            if r >= 1:  # N_{i,p-1} = lower[r - 1]
-                den = t[i + p] - t[i]
-                term += np.divide(lower[r - 1], den, out=np.zeros(m), where=den > 0)
-            if r < p:  # N_{i+1,p-1} = lower[r]
-                den = t[i + p + 1] - t[i + 1]
-                term -= np.divide(lower[r], den, out=np.zeros(m), where=den > 0)
-            out.append(p * term)
-        return out
-
-    ders = np.empty((n + 1, m, k + 1))
-    ders[0] = np.stack(table[k], axis=1)
-    for j in range(1, n + 1):
-        d = table[k - j]
-        for p in range(k - j + 1, k + 1):
-            d = raise_degree(d, p)
-        ders[j] = np.stack(d, axis=1)
-    return span - k, ders
-
-
-def _row_window(tv: np.ndarray, kv: int, v0: np.ndarray, dom: tuple[float, float], bound: float):
-    """Interval [lo, hi] of d = v - v0 on which the Taylor polynomial at v0 is exact, per row.
-
-    The v-derivatives at v0 are right-sided (scipy evaluates on the span t[l] <= v < t[l+1]):
-    exact up to the next knot. Below v0, exact down to the previous knot, unless v0 is a knot,
-    where the k_v-th derivative jumps: then |d| is allowed while |jump| |d|^k_v / k_v! <= 1e-12 mm
-    (|jump| <= 2 ``bound``).
-    """
-    knots = np.unique(tv)
-    nxt = knots[np.minimum(np.searchsorted(knots, v0 + 1e-12, side="left"), len(knots) - 1)]
-    prv = knots[np.maximum(np.searchsorted(knots, v0 - 1e-12, side="left") - 1, 0)]
-    on_knot = np.min(np.abs(knots[None, :] - v0[:, None]), axis=1) <= 1e-12
-    small = (1e-12 * math.factorial(kv) / max(2 * bound, 1e-300)) ** (1.0 / kv)
-    hi = np.where(nxt > v0, nxt, dom[1]) - v0
-    lo = np.where(on_knot, -np.minimum(v0 - prv, small), prv - v0)
-    lo = np.maximum(lo, dom[0] - v0)
-    hi = np.minimum(hi, dom[1] - v0)
-    return lo, hi
-
-
-def _taylor(E, d, kv):
-    """S, Su, Sv, Suu, Suv, Svv at (u, v0 + d) from E[nu] = (N, kv + 1, 3), the u-derivatives nu
-    of the row curves A_m(u) = d^m S / dv^m (u, v0)."""
-    n = len(d)
-    w = np.empty((kv + 1, n))
-    w[0] = 1.0
-    for m in range(1, kv + 1):
-        w[m] = w[m - 1] * d / m
-    E0, E1 = E[0], E[1]
-    S = np.einsum("mn,nmd->nd", w, E0)
-    Su = np.einsum("mn,nmd->nd", w, E1)
-    Sv = np.einsum("mn,nmd->nd", w[:kv], E0[:, 1:])
-    if len(E) < 3:
-        return S, Su, Sv, None, None, None
-    Suu = np.einsum("mn,nmd->nd", w, E[2])
-    Suv = np.einsum("mn,nmd->nd", w[:kv], E1[:, 1:])
-    Svv = np.einsum("mn,nmd->nd", w[: kv - 1], E0[:, 2:]) if kv >= 2 else np.zeros_like(S)
-    return S, Su, Sv, Suu, Suv, Svv
-
-
-class _RowCurves:
-    """The curves A_m(u) = d^m S / dv^m (u, v0_row) of a surface at fixed rows v0, m = 0..k_v, and
-    their vectorised evaluation at (row, u) for any mix of rows."""
-
-    def __init__(self, surface, v0: np.ndarray):
-        self.ku, self.kv = surface.degree_u, surface.degree_v
-        self.tu = np.asarray(surface.knots_u, dtype=np.float64)
-        tv = np.asarray(surface.knots_v, dtype=np.float64)
-        cp = np.asarray(surface.control_points)
-        if surface.periodic_u:
-            cp = np.concatenate([cp, cp[: self.ku]], axis=0)
-        n_bv = cp.shape[1]
-        eye = BSpline.construct_fast(tv, np.eye(n_bv), self.kv, extrapolate=False)
-        basis = np.stack([eye(v0, nu=m) for m in range(self.kv + 1)])  # (kv+1, n_v, n_bv)
-        # (n_v, n_bu, kv+1, 3): row, u control point, v-derivative, coordinate
-        self.coef = np.ascontiguousarray(np.einsum("mvb,ubd->vumd", basis, cp))
-        self.n_bu = self.coef.shape[1]
-        self._flat = self.coef.reshape(-1, (self.kv + 1) * 3)
-        self.a_u, self.b_u = surface.domain_u
-        self.closed = surface.closed_u
-        self.bound = float(np.abs(self.coef[:, :, self.kv]).max())
-
-    def wrap(self, u: np.ndarray) -> np.ndarray:
-        if self.closed:
-            return self.a_u + np.mod(u - self.a_u, self.b_u - self.a_u)
-        return np.clip(u, self.a_u, self.b_u)
-
-    def values(self, rows: np.ndarray, u: np.ndarray, nu: int) -> list[np.ndarray]:
-        """[E_0, ..., E_nu], each (N, kv+1, 3): u-derivatives of the row curves at u."""
-        u = self.wrap(u)
-        first, b = _basis_derivatives(u, self.tu, self.ku, nu)
-        idx = (rows * self.n_bu + first)[:, None] + np.arange(self.ku + 1)[None, :]
-        blocks = np.take(self._flat, idx, axis=0)  # (N, ku+1, (kv+1)*3)
-        shape = (len(u), self.kv + 1, 3)
-        return [np.matmul(b[j][:, None, :], blocks).reshape(shape) for j in range(nu + 1)]
-
-
-def _newton(curves: _RowCurves, rows, q, u, lo, hi, edge_lo, edge_hi, cap_u, iterations=30):
-    """Closest points of q (N, 3) on S(u, v0_row + d): safeguarded Newton in (u, d).
-
-    Steps are clipped (u to ``cap_u``, d to its window [lo, hi]); a step that made the distance
-    grow is halved back at the next evaluation (no extra evaluation for the others); at a bound
-    of d with the step pointing out, u alone moves (the foot slides along the edge). A point stops
-    when its step moves the foot less than ``_STEP_TOL`` (converged); the values evaluated before
-    that step are its result. Not converged: out of iterations, or held at a bound of the Taylor
-    window that is not the design's edge. Returns u, d, foot S, Su x Sv (unnormalised), converged.
-    """
-    kv = curves.kv
-    n = len(q)
-    d = np.zeros(n)
-    prev_u, prev_d = u.copy(), d.copy()
-    prev_f = np.full(n, np.inf)
-    last_su, last_sd = np.zeros(n), np.zeros(n)
-    foot = np.empty((n, 3))
-    su_out = np.empty((n, 3))
-    sv_out = np.empty((n, 3))
-    finished = np.zeros(n, dtype=bool)
-    active = np.arange(n)
-    for _ in range(iterations):
-        if active.size == 0:
-            break
-        E = curves.values(rows[active], u[active], 2)
-        S, Su, Sv, Suu, Suv, Svv = _taylor(E, d[active], kv)
-        r = S - q[active]
-        f = np.einsum("ij,ij->i", r, r)
-        uphill = f > prev_f[active] * (1 + 1e-12) + 1e-30
-        # Uphill by round-off after a step below the tolerance: converged where it was before.
-        stalled = uphill & (np.abs(last_su[active]) * np.sqrt(np.einsum("ij,ij->i", Su, Su))
-                            + np.abs(last_sd[active]) * np.sqrt(np.einsum("ij,ij->i", Sv, Sv))
-                            <= 10 * _STEP_TOL)
-        if np.any(stalled):
-            finished[active[stalled]] = True
-            keep = ~stalled
-            active, S, Su, Sv, Suu, Suv, Svv, r, f, uphill = (
-                x[keep] for x in (active, S, Su, Sv, Suu, Suv, Svv, r, f, uphill))
-            if active.size == 0:
-                break
-        if np.any(uphill):  # go back half way, evaluate again next time
-            b = active[uphill]
-            last_su[b] *= 0.5
-            last_sd[b] *= 0.5
-            u[b] = curves.wrap(prev_u[b] + last_su[b])
-            d[b] = prev_d[b] + last_sd[b]
-        ok = ~uphill
-        a_ok = active[ok]
-        S, Su, Sv, Suu, Suv, Svv, r = (x[ok] for x in (S, Su, Sv, Suu, Suv, Svv, r))
-        foot[a_ok], su_out[a_ok], sv_out[a_ok] = S, Su, Sv
-        prev_u[a_ok], prev_d[a_ok], prev_f[a_ok] = u[a_ok], d[a_ok], f[ok]
-        da, la, ha = d[a_ok], lo[a_ok], hi[a_ok]
-        g1 = np.einsum("ij,ij->i", r, Su)
-        g2 = np.einsum("ij,ij->i", r, Sv)
-        a11 = np.einsum("ij,ij->i", Su, Su)
-        a12 = np.einsum("ij,ij->i", Su, Sv)
-        a22 = np.einsum("ij,ij->i", Sv, Sv)
-        h11 = a11 + np.einsum("ij,ij->i", r, Suu)
-        h12 = a12 + np.einsum("ij,ij->i", r, Suv)
-        h22 = a22 + np.einsum("ij,ij->i", r, Svv)
-        det = h11 * h22 - h12 * h12
-        newton = (h11 > 0) & (det > 0)
-        h11 = np.where(newton, h11, a11)
-        h12 = np.where(newton, h12, a12)
-        h22 = np.where(newton, h22, a22)
-        det = h11 * h22 - h12 * h12
-        det = np.where(det > 0, det, 1.0)
-        su = -(h22 * g1 - h12 * g2) / det
-        sd = -(h11 * g2 - h12 * g1) / det
-        pinned = ((da <= la) & (sd < 0)) | ((da >= ha) & (sd > 0))
-        su = np.where(pinned, -g1 / h11, su)
-        sd = np.where(pinned, 0.0, sd)
-        clipped = np.abs(su) > cap_u
-        if np.any(clipped):  # a clipped u step: the best d for that u step, and no further
-            su = np.clip(su, -cap_u, cap_u)
-            sd_c = np.where(pinned, 0.0, -(g2 + h12 * su) / np.where(h22 > 0, h22, 1.0))
-            limit = cap_u * np.sqrt(a11 / np.maximum(a22, 1e-300))
-            sd = np.where(clipped, np.clip(sd_c, -limit, limit), sd)
-        sd = np.clip(da + sd, la, ha) - da
-        last_su[a_ok], last_sd[a_ok] = su, sd
-        u[a_ok] = curves.wrap(u[a_ok] + su)
-        d[a_ok] = da + sd
-        moved = np.sqrt(a11) * np.abs(su) + np.sqrt(a22) * np.abs(sd)
-        done = np.zeros(len(active), dtype=bool)
-        done[np.flatnonzero(ok)[moved <= _STEP_TOL]] = True
-        finished[active[done]] = True
-        active = active[~done]
-    u, d = prev_u, prev_d  # where foot, su_out, sv_out were evaluated
-    nrm = np.cross(su_out, sv_out)
-    # Converged by the step test, and not held by the Taylor window (only by the design's edge).
-    at_edge = ((d <= lo) & edge_lo) | ((d >= hi) & edge_hi)
-    interior = (d > lo) & (d < hi)
-    converged = finished & (interior | at_edge) & np.isfinite(prev_f)
-    return u, d, foot, nrm, converged
-
-
-def _seeds(curves: _RowCurves, q, n_seed: int):
-    """Seed u of each query: the nearest of ``n_seed`` points (equal steps of u) on its design
-    row, refined to the vertex of the parabola through the squared distances of that point and
-    its two neighbours. The design row is the plane section at the query's height, so the nearest
-    point is on the right side of a thin edge wherever the seed spacing is below the thickness.
-    """
-    n_v, n_u = q.shape[:2]
-    us = np.linspace(curves.a_u, curves.b_u, n_seed, endpoint=not curves.closed)
-    basis = BSpline.design_matrix(np.clip(us, curves.a_u, curves.b_u), curves.tu, curves.ku)
-    coef0 = curves.coef[:, :, 0, :].transpose(1, 0, 2).reshape(curves.n_bu, n_v * 3)
-    pts = np.asarray(basis @ coef0).reshape(n_seed, n_v, 3)
-    pts = np.ascontiguousarray(pts.transpose(1, 0, 2))  # (n_v, n_seed, 3)
-    step = us[1] - us[0]
-    k = np.empty((n_v, n_u), dtype=np.int64)
-    for j in range(n_v):
-        k[j] = cKDTree(pts[j]).query(q[j])[1]
-    if curves.closed:
-        km, kp = (k - 1) % n_seed, (k + 1) % n_seed
-    else:
-        km, kp = np.maximum(k - 1, 0), np.minimum(k + 1, n_seed - 1)
-    rows = np.arange(n_v)[:, None]
-    fm = ((pts[rows, km] - q) ** 2).sum(axis=2)
-    f0 = ((pts[rows, k] - q) ** 2).sum(axis=2)
-    fp = ((pts[rows, kp] - q) ** 2).sum(axis=2)
-    curv = fm - 2 * f0 + fp
-    off = np.where(curv > 0, 0.5 * (fm - fp) / np.where(curv > 0, curv, 1.0), 0.0)
-    out = us[k] + np.clip(off, -1.0, 1.0) * step
-    return curves.wrap(out), 2.0 * step
-
-
-def project_onto_design(design, points, row_heights, frame: Frame):
-    """Closest points on the design of rows of points, vectorised (see the module notes).
+    A lofted design (or its STEP/IGES file) has v = height, and the samples come in rows of one
+    height each, so ``project`` takes its row method (seeds on the design's plane section at
+    each row's height; see its notes): 1e5 points in about 0.7 s.
 
     Parameters
     ----------
@@ -529,8 +287,9 @@ def project_onto_design(design, points, row_heights, frame: Frame):
         Oriented outward.
     points : (n_v, n_u, 3) float
         Rows of points, each row at one height (plane sections of the repaired surface).
-    row_heights : (n_v,) float
-    frame : Frame
+    row_heights, frame
+        Not needed any more (the design's own :meth:`~BladeSurface.height_map` gives each point's
+        row); accepted for callers of the earlier signature.
 
     Returns
     -------
@@ -538,43 +297,12 @@ def project_onto_design(design, points, row_heights, frame: Frame):
     signed : (n_v, n_u) float
         ``|Q - P|``, positive where Q is on the side of the design's outward normal.
     n_fallback : int
-        Points that went to the generic :meth:`BladeSurface.project`.
+        Points that went to the generic method of :meth:`BladeSurface.project` (all of them for a
+        design whose v is not a height).
     """
     q = np.asarray(points, dtype=np.float64)
-    n_v, n_u = q.shape[:2]
-    if not _v_is_height(design, frame):
-        pr = design.project(q.reshape(-1, 3))
-        return pr.foot.reshape(q.shape), pr.signed_distance.reshape(n_v, n_u), n_v * n_u
-    dom_v = design.domain_v
-    v0 = np.clip(np.asarray(row_heights, dtype=np.float64), *dom_v)
-    curves = _RowCurves(design, v0)
-    n_seed = max(len(np.unique(curves.tu)) - 1, 1024)  # one a knot span, refined by parabola
-    u0, cap_u = _seeds(curves, q, n_seed)
-    lo, hi = _row_window(np.asarray(design.knots_v), curves.kv, v0, dom_v, curves.bound)
-    edge_lo = np.abs(v0 + lo - dom_v[0]) <= 1e-12
-    edge_hi = np.abs(v0 + hi - dom_v[1]) <= 1e-12
-    rows = np.repeat(np.arange(n_v), n_u)
-    flat_q = q.reshape(-1, 3)
-    foot = np.empty_like(flat_q)
-    signed = np.empty(len(flat_q))
-    redo = np.zeros(len(flat_q), dtype=bool)
-    chunk = 32768
-    for a in range(0, len(flat_q), chunk):
-        s = slice(a, a + chunk)
-        r_ = rows[s]
-        _, _, S, nrm, ok = _newton(curves, r_, flat_q[s], u0.ravel()[s].copy(), lo[r_], hi[r_],
-                                   edge_lo[r_], edge_hi[r_], cap_u)
-        res = flat_q[s] - S
-        dist = np.linalg.norm(res, axis=1)
-        foot[s] = S
-        signed[s] = np.where(np.einsum("ij,ij->i", res, nrm) < 0, -dist, dist)
-        redo[s] = ~ok
-    n_fallback = int(redo.sum())
-    if n_fallback:
-        pr = design.project(flat_q[redo])
-        foot[redo] = pr.foot
-        signed[redo] = pr.signed_distance
-    return foot.reshape(q.shape), signed.reshape(n_v, n_u), n_fallback
+    pr = design.project(q.reshape(-1, 3))
+    return pr.foot.reshape(q.shape), pr.signed_distance.reshape(q.shape[:-1]), int(pr.n_generic)
 
 
 # --- the deviation map --------------------------------------------------------------------------
@@ -722,6 +450,17 @@ def sample_deviation(outputs: RepairOutputs, design: DesignSurface, *, n_u: int 
         )
     foot, signed, n_fallback = project_onto_design(dsurf, points, heights, frame)
     timings["project"] = time.perf_counter() - t0
+    # Close in the median but far over part of the surface: a design that only partly matches
+    # (another blade, a sparse or mis-ordered sections file such as a measurement file given as
+    # the design) would otherwise give a map of its own errors.
+    far = float(np.percentile(np.abs(signed), 100.0 - FAR_SHARE))
+    if not far <= FAR_MEDIAN:
+        raise InputError(
+            f"--design {design.path}: the design lies more than {FAR_MEDIAN:g} mm from the "
+            f"repaired surface over more than {FAR_SHARE:g} % of it (the {100 - FAR_SHARE:g}th "
+            f"percentile is {far:.3g} mm, the largest {float(np.abs(signed).max()):.3g} mm): wrong "
+            "part, units or position, or not a design file (dense design sections or STEP/IGES)?"
+        )
 
     t0 = time.perf_counter()
     along, _ = unrolling.rows(points, heights)
@@ -901,12 +640,17 @@ def compare_dir(out_dir, design, *, surface=None, n_u: int = DEFAULT_N_U,
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
     t0 = time.perf_counter()
+    if not isinstance(design, DesignSurface):
+        design = _read_design(design)  # a missing or unreadable design first: no folder needed
+    timings["design"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     outputs = read_outputs(out_dir, surface=surface, need_surface=True)
     timings["read"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if not isinstance(design, DesignSurface):
-        design = load_design(design, outputs.frame)
-    timings["design"] = time.perf_counter() - t0
+        ids, pts, path = design
+        design = loft_design_sections(ids, pts, outputs.frame, path=path)
+    timings["design"] += time.perf_counter() - t0
     protected = (*tuple(protected), design.path)
     unrolling = Unrolling.of(outputs)
     t0 = time.perf_counter()

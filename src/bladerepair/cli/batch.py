@@ -57,6 +57,9 @@ def add_parser(subparsers) -> None:
                    help="compensate this probe radius (mm) along the nx,ny,nz columns of every file")
     p.add_argument("--no-surface", action="store_true",
                    help="write only the section files and the summary (no loft, STEP/IGES/STL)")
+    p.add_argument("--drop-outliers", action="store_true",
+                   help="leave the gross outliers of every file out of its repair (see 'bladerepair "
+                   "repair --help'); without it they are only reported")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar; print only the closing line")
     p.set_defaults(run=run)
@@ -77,6 +80,8 @@ def run(args) -> int:
     options = dict(samples=args.samples, mode=args.deform, two_way=not args.one_way,
                    stack_axis=args.stack_axis, probe_radius=args.probe_radius,
                    surface=not args.no_surface)
+    if args.drop_outliers:
+        options["drop_outliers"] = True
     rows = batch.run_batch(args.jobs, args.out, workers=args.workers, scheduler=args.scheduler,
                            job=batch.run_one, progress=not args.quiet, repair_options=options)
     failed = [r for r in rows if not r.ok]

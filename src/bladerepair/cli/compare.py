@@ -9,8 +9,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 from bladerepair.errors import InputError
+
+#: Largest --n-u and --n-rows: 2000 x 2000 samples (4e6 points) already take minutes and
+#: gigabytes; a typo should not.
+MAX_SAMPLES_U = 2000
+MAX_ROWS = 2000
 
 _EXAMPLE = """\
 examples:
@@ -45,14 +51,20 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    from bladerepair.cli.repair import print_warnings, user_warnings
     from bladerepair.compare import compare_dir
 
-    if args.n_u < 16:
-        raise InputError(f"--n-u must be at least 16, got {args.n_u}")
-    if args.n_rows < 2:
-        raise InputError(f"--n-rows must be at least 2, got {args.n_rows}")
-    result = compare_dir(args.dir, args.design, n_u=args.n_u, n_rows=args.n_rows,
-                         report=not args.no_report)
+    if not 16 <= args.n_u <= MAX_SAMPLES_U:
+        raise InputError(f"--n-u must be from 16 to {MAX_SAMPLES_U}, got {args.n_u}")
+    if not 2 <= args.n_rows <= MAX_ROWS:
+        raise InputError(f"--n-rows must be from 2 to {MAX_ROWS}, got {args.n_rows}")
+    with warnings.catch_warnings(record=True) as caught:  # one line each, also before an error
+        warnings.simplefilter("always")
+        try:
+            result = compare_dir(args.dir, args.design, n_u=args.n_u, n_rows=args.n_rows,
+                                 report=not args.no_report)
+        finally:
+            print_warnings("compare", user_warnings(caught))
     doc = result.document
 
     def um(x):

@@ -195,6 +195,40 @@ def _table(plan: MeasurementPlan, measured_counts) -> list[str]:
     return lines
 
 
+def _check_width(sections, ids, defect_side: str, width: float) -> None:
+    """Refuse, before planning, a width whose criterion asks for more points on one side than a
+    whole section may have (the plan itself would take minutes)."""
+    from bladerepair.cli.simulate import MAX_POINTS_PER_SECTION
+    from bladerepair.density import point_bounds
+
+    part = criterion_part(defect_side)
+    for sid, section in zip(ids, sections, strict=True):
+        length = section.part_length(part)
+        if not 0 < width < length:
+            return  # measurement_plan says what is wrong with it
+        least = point_bounds(length, width).m_min_int
+        if least > MAX_POINTS_PER_SECTION // 4:
+            raise InputError(
+                f"--defect-width {width:g} mm: the density criterion asks for at least {least} "
+                f"points on the {part} side of section {sid} (more than "
+                f"{MAX_POINTS_PER_SECTION // 4}); give the defect's width along the section in mm "
+                "(typically 1 to 30)")
+
+
+def _check_size(plan: MeasurementPlan, width: float) -> None:
+    """Refuse a plan with an absurd point count: m_max = 2kl/l0 + 1 grows without bound as the
+    defect width l0 shrinks (a width in µm, or a typo)."""
+    from bladerepair.cli.simulate import MAX_POINTS_PER_SECTION
+
+    worst = max(plan.sections, key=lambda s: s.n_points)
+    if worst.n_points > MAX_POINTS_PER_SECTION:
+        raise InputError(
+            f"--defect-width {width:g} mm: the density criterion asks for {worst.check.m} points on "
+            f"the {worst.defect_part} side of section {worst.section_id} ({worst.n_points} a "
+            f"section, more than {MAX_POINTS_PER_SECTION}); give the defect's width along the "
+            "section in mm (typically 1 to 30)")
+
+
 def run(args) -> int:
     from bladerepair.io.measurement import write_measurements
 
@@ -228,9 +262,11 @@ def run(args) -> int:
     if clash:
         raise InputError(f"--defective: section {clash[0]} is defective in the reference file and "
                          "is left out of the plan (only its intact sections give a geometry)")
+    _check_width(sections, ids, args.defect_side, args.defect_width)
     plan = measurement_plan(sections, args.defect_width, defect_side=args.defect_side,
                             fraction=args.fraction, section_ids=ids, defective=defective,
                             frame=frame)
+    _check_size(plan, args.defect_width)
 
     part = plan.defect_part
     lo = min(s.check.bounds.m_min_int for s in plan.sections)

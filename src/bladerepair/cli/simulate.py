@@ -15,6 +15,16 @@ from bladerepair.errors import InputError
 from bladerepair.synth import PRESETS, Defect, preset, simulate_to_files
 from bladerepair.synth.cmm import DEFAULT_DENSITY_FRACTION, DEFAULT_POINTS_PER_PART
 
+#: Limits of the simulated measurement: a CMM measures a blade in tens of sections of tens to
+#: hundreds of points; beyond these a typo (an extra zero, a width in µm) would run for minutes and
+#: write gigabytes.
+MAX_SECTIONS = 500
+MAX_POINTS_PER_PART = 1000
+MAX_POINTS_PER_SECTION = 4000
+MAX_DESIGN_POINTS = 100_000
+#: Largest probe noise accepted (mm): a CMM's is micrometres; 1 mm is no longer a measurement.
+MAX_NOISE = 1.0
+
 _EXAMPLE = """\
 examples:
   bladerepair simulate --preset compressor --sections 11 --out blade.csv
@@ -90,7 +100,10 @@ def _parse_heights(text: str) -> list[float]:
         raise InputError(f"--heights must be comma-separated numbers in mm, got {text!r}") from None
     if not values or not all(math.isfinite(v) for v in values):
         raise InputError(f"--heights must be comma-separated finite numbers in mm, got {text!r}")
-    if any(b <= a for a, b in zip(values, values[1:])):
+    if len(values) > MAX_SECTIONS:
+        raise InputError(f"--heights gives {len(values)} sections, more than {MAX_SECTIONS}; a blade "
+                         "is measured in tens of sections")
+    if any(b <= a for a, b in zip(values, values[1:], strict=False)):
         raise InputError(f"--heights must be strictly increasing (ascending section id = "
                          f"ascending height), got {text!r}")
     return values
@@ -115,6 +128,9 @@ def preset_heights(args, *, min_sections: int):
     n = 11 if args.sections is None else args.sections
     if n < min_sections:
         raise InputError(f"--sections must be at least {min_sections}, got {n}")
+    if n > MAX_SECTIONS:
+        raise InputError(f"--sections must be at most {MAX_SECTIONS}, got {n}; a blade is measured "
+                         "in tens of sections")
     return blade, blade.heights(n)
 
 
@@ -160,24 +176,52 @@ def _defect(args, n_sections: int) -> Defect | None:
                   sections=_parse_range(args.defect_sections, n_sections))
 
 
+def _check_density_counts(blade, heights, defect, fraction: float) -> None:
+    """Refuse a defect so narrow that the density criterion asks for an absurd point count
+    (m_max = 2kl/l0 + 1 grows without bound as l0 shrinks)."""
+    from bladerepair.synth import plan_section
+
+    section = blade.section(float(heights[len(heights) // 2]))
+    counts, part, _ = plan_section(section, points_per_part="density", defect=defect,
+                                   density_fraction=fraction)
+    total = sum(counts.values())
+    if total > MAX_POINTS_PER_SECTION:
+        raise InputError(
+            f"--defect-width {defect.width:g} mm: the density criterion asks for {counts[part]} "
+            f"points on the {part} side ({total} a section, more than {MAX_POINTS_PER_SECTION}); "
+            "give the defect's width along the section in mm (typically 1 to 30), or "
+            "--points-per-part")
+
+
 def run(args) -> int:
     blade, heights = preset_heights(args, min_sections=2)
-    if not (math.isfinite(args.noise) and args.noise >= 0):
-        raise InputError(f"--noise must be a standard deviation >= 0 in mm, got {args.noise:g}")
+    if not (math.isfinite(args.noise) and 0 <= args.noise <= MAX_NOISE):
+        raise InputError(f"--noise must be a standard deviation in mm, from 0 to {MAX_NOISE:g} (a "
+                         f"CMM's is about 0.001), got {args.noise:g}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.probe_radius is not None and not (math.isfinite(args.probe_radius)
                                               and args.probe_radius > 0):
         raise InputError(f"--probe-radius must be a positive length in mm, got {args.probe_radius:g}")
-    if args.points_per_part is not None and args.points_per_part < 2:
-        raise InputError(f"--points-per-part must be at least 2, got {args.points_per_part}")
+    if args.points_per_part is not None and not 2 <= args.points_per_part <= MAX_POINTS_PER_PART:
+        raise InputError(f"--points-per-part must be from 2 to {MAX_POINTS_PER_PART}, got "
+                         f"{args.points_per_part}")
     if not (math.isfinite(args.density_fraction) and 0 <= args.density_fraction <= 1):
         raise InputError(f"--density-fraction must be in [0, 1], got {args.density_fraction:g}")
-    if args.design_points < 2000:
-        raise InputError(f"--design-points must be at least 2000, got {args.design_points}")
+    if not 2000 <= args.design_points <= MAX_DESIGN_POINTS:
+        raise InputError(f"--design-points must be from 2000 to {MAX_DESIGN_POINTS}, got "
+                         f"{args.design_points}")
     defect = _defect(args, len(heights))
     if args.density and defect is None:
         raise InputError("--density needs a defect (--defect-side, --defect-sections, "
                          "--defect-width): the criterion is set by its width l0")
     points = "density" if args.density else args.points_per_part
+    if defect is not None and points in (None, "density"):
+        _check_density_counts(blade, heights, defect, args.density_fraction)
+    for option, value in (("--out", args.out), ("--design", args.design)):
+        if value is not None and Path(value).is_dir():
+            raise InputError(f"{option} {value}: is a folder; give the name of the CSV file to "
+                             "write, e.g. blade.csv")
     if args.design is not None and Path(args.design).resolve() == Path(args.out).resolve():
         raise InputError(f"--design must differ from --out, got {args.design!r} for both")
     result = simulate_to_files(

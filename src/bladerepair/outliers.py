@@ -1,0 +1,764 @@
+"""Gross outliers in CMM section measurements: probe hits on debris, found before any fit.
+
+Every measured point is interpolated by the section curve (paper section 3), so a point 0.05 mm
+off the surface (a chip, a burr, dirt on the blade, a probe that slipped) bends the repaired
+model by as much and never shows in the fit's residuals. It has to be found from the points
+alone, each against its neighbours along the ordered section.
+
+The test, for each point p of a section (ordered by :func:`bladerepair.section.order_points`;
+split at its gaps by :func:`bladerepair.section.find_gaps` unless the file says the section is
+intact: the gap finder's nose rule fires on an outlier at a small edge):
+
+1. **Prediction without the point.** A cubic, in chord length, through 4 nearby points of the
+   same gap-free stretch, p itself left out; the deviation is p's signed normal distance from
+   that cubic (positive outside the material). The 4 points are the two before and the two after
+   p when their spacing is regular; else (a join between a densely probed edge arc and a sparse
+   side, a gap end) the first regular one of 1 + 3, 3 + 1, 0 + 4, 4 + 0 (the last two
+   extrapolate). Regular: every step, per index step it spans, p's own two steps included, within
+   :data:`SPACING_RATIO` of every other.
+2. **Leave two out.** A clean point next to an outlier is pulled off its prediction by it (by 2/3
+   of the outlier's size in the 2 + 2 window). So the prediction is repeated with each of the
+   point's three nearest neighbours on either side left out as well; a variant that leaves out a
+   neighbour deviating by more than ``ABSOLUTE_THRESHOLD`` and halves the point's deviation is
+   judged by its own (wider) threshold, every other variant by the point's, and the point is a
+   candidate only if every variant puts it beyond. Of the candidates, the strongest within 2
+   points of each other is flagged.
+3. **Clusters.** One outlier makes 3 suspects in a row (itself and the two neighbours it pulls;
+   a suspect deviates by more than :data:`SUSPECT_FRACTION` of its threshold); two or three
+   outliers within 2 points of each other make 4 or more. There every point is tested again
+   against the nearest points that are not suspects, which clears a clean point caught between
+   two outliers; two outliers next to each other still hide each other (measured below).
+4. **Threshold**, per point::
+
+       max(ABSOLUTE_THRESHOLD * f, NOISE_FACTOR * sigma * a, MODEL_FACTOR * (E_turn + E_jump))
+
+   ``a`` is the prediction's noise amplification ``sqrt(1 + sum w^2)`` (w its weights on the
+   window's points: 1.39 for 2 + 2, 8.4 for an extrapolation from 4); ``sigma`` the probe noise,
+   1.4826 x the median absolute deviation of ``deviation / a`` over the 2 + 2 windows of the whole
+   measurement, points within 2 of a noise-free candidate left out (so that many outliers cannot
+   raise it and hide themselves); ``f = N / 4`` (at least 1), N the product of the window's
+   parameter distances from p in steps (4 for 2 + 2, 24 for an extrapolation: the interpolation
+   remainder grows with it); ``E_turn = h phi^3 N / 24`` the cubic's error on a circle arc turning
+   by phi per step h (the remainder ``R phi^4 N / 24``, R = h / phi), which covers edges probed
+   with few points (an elliptical nose at 9 points 0.7 mm apart is 80-190 µm from any local
+   cubic); ``E_jump = |kappa_1 - kappa_2| h^2 N / 24`` the jump in curvature between the window's
+   inner points (an edge arc meeting a side).
+
+Why a local chord-length cubic, measured (leave-one-out deviation of clean, noise-free points
+from the prediction, µm; synthetic blades, the paper's density and 21 and 40 points a side)::
+
+                                             sides       edges     edge/side joins
+    closed quintic without the point,        41-161      6-118     (one mid-span section,
+      centripetal, parameters refitted                              21 a side, all presets)
+    local quintic 3 + 3, centripetal         9-127       1-120     17-158
+    local cubic 2 + 2, chord length          3-14        1-157     52-242
+
+Refitting without the point shrinks the centripetal parameter across the hole (sqrt(2h) instead
+of 2 sqrt(h)) and bends the curve there; keeping the parameters still leaves 24-139 µm at the
+joins. The chord-length cubic is best on sides, with uneven spacing too; at joins no local
+predictor is good, hence the regular windows and the allowances.
+
+Measured on the detector (:data:`MEASURED`; all three presets, 6 or 12 sections, 8
+configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density with a defect
+on either side, 21 and 40 points a side with the positions jittered by 0, 25 % and 40 % of a step
+(adjacent spacings up to 3x and 9x apart), denser edges (15 and 11 points) at 30 a side; 0.05 mm
+outliers, outwards or inwards at random, planted at every 9th point of every section in turn):
+no clean point was flagged in the 13 000 points of the clean blades at 1 and 2 µm probe noise
+and one at 5 µm; of the outliers, 96 % on the sides were found at 1-2 µm (79 % at 5 µm), 66 % on
+the edges (compressor and turbine about 88 %, the fan's elliptical edges 28 %), 29-33 % at the
+edge/side joins and none at a gap's end (a one-sided extrapolation needs 6x the evidence there).
+About 1.5 % of the outliers also flagged a clean neighbour. About 0.1 s for a 6-section blade,
+1.7 s for 50 sections of 400 points.
+
+References
+----------
+Lyu et al. (2017), section 3 (the sections interpolate every measured point).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bladerepair.section import find_gaps, order_points
+
+__all__ = [
+    "ABSOLUTE_THRESHOLD",
+    "IRREGULAR_ALLOWANCE",
+    "MEASURED",
+    "MODEL_FACTOR",
+    "NOISE_FACTOR",
+    "SPACING_RATIO",
+    "SUSPECT_FRACTION",
+    "Outlier",
+    "OutlierReport",
+    "SectionDeviations",
+    "find_outliers",
+    "section_deviations",
+    "without_outliers",
+]
+
+#: Smallest deviation (mm) that flags a point with a 2 + 2 window. A gross outlier is 0.05 mm or
+#: more off the surface (issue 7); half of it leaves room for the probe noise and the prediction's
+#: own error (3-14 µm on clean sides) and still catches the outliers there.
+ABSOLUTE_THRESHOLD = 0.025
+
+#: Noise term: a deviation beyond this many times the prediction's noise (``sigma * a``) is not
+#: noise. Measured: 5 found 59 % of the side outliers at 5 µm noise, 4 finds 79 %, with one
+#: clean point flagged in 13 000 (at 1-2 µm the absolute threshold decides either way).
+NOISE_FACTOR = 4.0
+
+#: Multiplier of the model-error allowance ``E_turn + E_jump``: the largest ratio of a clean,
+#: noise-free deviation to it, over all the configurations above, is 5.5 (the fan's elliptical
+#: leading edge); 6 is used.
+MODEL_FACTOR = 6.0
+
+#: A window is regular when its steps, each divided by the index steps it spans, are within this
+#: ratio of each other: a side probed at 1.8 mm against an edge arc at 0.1 mm is 18, a side
+#: jittered by 25 % of a step up to 3.
+SPACING_RATIO = 4.0
+
+#: Added to the threshold of a point that has no regular window at all (an isolated point between
+#: two spacing jumps): only a very gross outlier is reported there.
+IRREGULAR_ALLOWANCE = 0.25
+
+#: A point deviating by more than this fraction of its threshold is a suspect (step 3).
+SUSPECT_FRACTION = 0.5
+
+#: Points per prediction (a cubic through 4) and the neighbours looked at on each side.
+_WINDOW = 4
+_REACH = _WINDOW + 2
+#: Window shapes, points before the tested point, in order of preference (noise amplification).
+_SHAPES = (2, 1, 3, 0, 4)
+#: Neighbours on each side also left out in turn (leave two out).
+_LEAVE_OUT = 3
+
+#: The detector on the synthetic blades (module notes): probe noise (mm) -> clean points flagged
+#: in the clean blades (of about 13 160), and outliers found / planted by where they were.
+MEASURED: dict = {
+    0.001: {"false_positives": 0, "side": (2829, 2939), "edge": (429, 648),
+            "edge/side join": (286, 880), "gap end": (0, 16), "clean neighbour flagged": 58},
+    0.002: {"false_positives": 0, "side": (2817, 2939), "edge": (429, 648),
+            "edge/side join": (256, 880), "gap end": (0, 16), "clean neighbour flagged": 66},
+    0.005: {"false_positives": 1, "side": (2334, 2939), "edge": (350, 648),
+            "edge/side join": (94, 880), "gap end": (0, 16), "clean neighbour flagged": 73},
+}
+
+
+# --- neighbours along the ordered section -------------------------------------------------------
+
+
+def _runs(m: int, gaps) -> tuple[int, np.ndarray, bool]:
+    """The gap-free stretches: rotation r0 (the first point after the first gap), run bounds in
+    rotated positions, and whether the section is one closed run (no gap)."""
+    if not gaps:
+        return 0, np.array([0, m]), True
+    r0 = int(gaps[0][1])
+    starts = sorted({(int(j) - r0) % m for _, j in gaps})
+    return r0, np.array([*starts, m]), False
+
+
+def _side_neighbours(m: int, gaps, reach: int, kept=None):
+    """For each point, up to ``reach`` kept neighbours before and after it within its stretch.
+
+    Parameters
+    ----------
+    m : int
+        Points of the ordered section.
+    gaps : list of (int, int)
+        No neighbour is taken across a gap.
+    reach : int
+    kept : (m,) bool, optional
+        The points that may be neighbours (default all); the tested point is never its own.
+
+    Returns
+    -------
+    before, after : (m, reach) int
+        Unwrapped indices (``index - i`` is the signed step count along the polygon), nearest
+        first; entries beyond ``n_before`` / ``n_after`` are meaningless.
+    n_before, n_after : (m,) int
+        How many exist.
+    """
+    i = np.arange(m)
+    kept = np.ones(m, bool) if kept is None else np.asarray(kept, bool)
+    r0, bounds, closed = _runs(m, gaps)
+    pos = (i - r0) % m                                    # position along the rotated polygon
+    keep_pos = np.flatnonzero(kept[(np.arange(m) + r0) % m])   # kept positions, ascending
+    if closed:  # one closed stretch: the kept positions repeated a turn before and after
+        kk = np.r_[keep_pos - m, keep_pos, keep_pos + m]
+    else:
+        kk = keep_pos
+    if kk.size == 0:
+        empty = np.zeros((m, reach), dtype=np.int64)
+        return empty, empty.copy(), np.zeros(m, np.int64), np.zeros(m, np.int64)
+    first = np.searchsorted(kk, pos, side="left")          # first kept position >= pos
+    itself = (first < kk.size) & (kk[np.minimum(first, kk.size - 1)] == pos)
+    right = first + itself                                  # first kept position > pos
+    left = first - 1                                        # last kept position < pos
+    k = np.arange(reach)
+    bi = np.clip(left[:, None] - k[None, :], 0, kk.size - 1)
+    ai = np.clip(right[:, None] + k[None, :], 0, kk.size - 1)
+    before = kk[bi] - pos[:, None] + i[:, None]             # unwrapped, relative to the point
+    after = kk[ai] - pos[:, None] + i[:, None]
+    if closed:
+        others = keep_pos.size - (kept.astype(int))         # kept points other than the point
+        n_before = np.minimum(np.minimum(reach, others // 2 + others % 2), left + 1)
+        n_after = np.minimum(np.minimum(reach, others // 2), kk.size - right)
+    else:
+        run = np.searchsorted(bounds, pos, side="right") - 1
+        start = np.searchsorted(kk, bounds[run], side="left")
+        stop = np.searchsorted(kk, bounds[run + 1], side="left")
+        n_before = np.clip(left - start + 1, 0, reach)
+        n_after = np.clip(stop - right, 0, reach)
+    return before, after, n_before, n_after
+
+
+def _drop_column(idx: np.ndarray, count: np.ndarray, col: int):
+    """Leave out the ``col``-th nearest neighbour of each point (where it exists)."""
+    keep = [c for c in range(idx.shape[1]) if c != col] + [idx.shape[1] - 1]  # same width
+    return idx[:, keep], np.where(count > col, count - 1, count)
+
+
+# --- one prediction -----------------------------------------------------------------------------
+
+
+def _cubic_deviation(q: np.ndarray, qi: np.ndarray, window: np.ndarray, steps: np.ndarray,
+                     x0: np.ndarray):
+    """Signed normal distance of the tested points from the cubics in chord length through their
+    windows, all rows at once.
+
+    ``q`` (m, 2) the section's points, ``qi`` (R, 2) the tested points, ``window`` (R, 4)
+    unwrapped indices into ``q`` in order along the polygon, ``steps`` (R, 3) the chords between
+    consecutive window points, ``x0`` (R,) the tested point's parameter estimate relative to the
+    first window point. Returns deviation (R,), amplification (R,), the window parameters t (R, 4),
+    the foot parameter (R,) and the prediction's weights on the window points (R, 4).
+    """
+    r = len(qi)
+    t = np.concatenate([np.zeros((r, 1)), np.cumsum(steps, axis=1)], axis=1)
+    scale = np.where(t[:, -1] > 0, t[:, -1], 1.0)
+    tn = t / scale[:, None]
+    powers = np.arange(_WINDOW)
+    vander = tn[:, :, None] ** powers                      # (R, 4, 4)
+    bad = ~np.isfinite(vander).all(axis=(1, 2)) | (np.abs(np.linalg.det(vander)) < 1e-14)
+    vander[bad] = np.eye(_WINDOW)                          # not used (its row is not ok)
+    inverse = np.linalg.inv(vander)                        # interpolation: exactly 4 points
+    coef = inverse @ q[window % len(q)]                    # (R, 4, 2) monomial coefficients
+    x = x0 / scale
+
+    def basis(x, nu):
+        if nu == 0:
+            return x[:, None] ** powers
+        if nu == 1:
+            return powers * x[:, None] ** np.maximum(powers - 1, 0)
+        return powers * (powers - 1) * x[:, None] ** np.maximum(powers - 2, 0)
+
+    for _ in range(6):  # Newton on |c(x) - qi|^2 from the estimate: the foot of qi on the cubic
+        c0, c1, c2 = (np.einsum("ij,ijk->ik", basis(x, nu), coef) for nu in (0, 1, 2))
+        res = c0 - qi
+        grad = np.einsum("ij,ij->i", res, c1)
+        hess = np.einsum("ij,ij->i", c1, c1) + np.einsum("ij,ij->i", res, c2)
+        step = np.where(hess > 0, grad / np.where(hess > 0, hess, 1.0), 0.0)
+        x = np.clip(x - step, -0.5, 1.5)                   # extrapolation by half the span at most
+    b0 = basis(x, 0)
+    c0 = np.einsum("ij,ijk->ik", b0, coef)
+    c1 = np.einsum("ij,ijk->ik", basis(x, 1), coef)
+    normal = np.stack([c1[:, 1], -c1[:, 0]], axis=1)      # outward for a counter-clockwise section
+    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+    deviation = np.where(bad, np.nan, np.einsum("ij,ij->i", qi - c0, normal))
+    weights = np.einsum("ij,ijk->ik", b0, inverse)
+    amplification = np.sqrt(1.0 + np.sum(weights**2, axis=1))
+    return deviation, amplification, t, x * scale, weights
+
+
+def _best_window(q, tested, before, after, n_before, n_after, wide=False):
+    """The preferred regular window of each tested point and its prediction.
+
+    ``tested`` (R,) indices into ``q`` of the tested points; ``before``/``after`` (R, reach) their
+    neighbours (unwrapped), ``n_before``/``n_after`` (R,) how many exist. Returns a dict of (R,)
+    arrays: deviation, amplification, allowance (E_turn + E_jump, mm), floor (the window's factor
+    f), regular, balanced (the 2 + 2 window), ok (a window of 4 exists), window, weights.
+    """
+    m = len(q)
+    i = tested
+    qi = q[i]
+    windows, oks, x0s, per_steps = [], [], [], []
+    for a in _SHAPES:                                      # five shapes, each for every row
+        b = _WINDOW - a
+        oks.append((n_before >= a) & (n_after >= b))
+        cols = [before[:, c] for c in range(a - 1, -1, -1)] + [after[:, c] for c in range(b)]
+        window = np.stack(cols, axis=1)                     # (R, 4), along the polygon
+        steps = np.linalg.norm(np.diff(q[window % m], axis=1), axis=2)
+        with np.errstate(invalid="ignore", divide="ignore"):  # rows without such a window
+            per_step = steps / np.diff(window, axis=1)
+        # the tested point's parameter: between its window neighbours (or one step outside); its
+        # own steps join the spacing test (an outlier changes them by ~ d^2 / h only), so that a
+        # spacing jump hidden in the step across it is seen
+        old_settings = np.seterr(invalid="ignore", divide="ignore")
+        if 0 < a < _WINDOW:
+            dl = np.linalg.norm(qi - q[window[:, a - 1] % m], axis=1)
+            dr = np.linalg.norm(qi - q[window[:, a] % m], axis=1)
+            t_left = np.cumsum(steps, axis=1)[:, a - 2] if a > 1 else np.zeros(len(i))
+            x0 = t_left + steps[:, a - 1] * dl / np.maximum(dl + dr, 1e-300)
+            own = np.stack([dl / (i - window[:, a - 1]), dr / (window[:, a] - i)], axis=1)
+            per_step = np.delete(per_step, a - 1, axis=1)
+        elif a == 0:
+            dn = np.linalg.norm(qi - q[window[:, 0] % m], axis=1)
+            x0 = -dn
+            own = (dn / (window[:, 0] - i))[:, None]
+        else:
+            dn = np.linalg.norm(qi - q[window[:, -1] % m], axis=1)
+            x0 = steps.sum(axis=1) + dn
+            own = (dn / (i - window[:, -1]))[:, None]
+        np.seterr(**old_settings)
+        windows.append(window)
+        x0s.append(x0)
+        per_steps.append(np.concatenate([per_step, own], axis=1))
+    n_shapes = len(_SHAPES)
+    n_rows = len(i)
+    window = np.concatenate(windows)                        # (S R, 4): every shape at once
+    ok = np.concatenate(oks)
+    per_step = np.concatenate(per_steps)
+    regular = ok & (per_step.max(axis=1) <= SPACING_RATIO * per_step.min(axis=1))
+    # Fit only what is used: each row's first regular shape in order of preference, or, for a
+    # row without one, every shape that exists (the first that fits is the fallback).
+    good = regular.reshape(n_shapes, n_rows)
+    has_good = good.any(axis=0)
+    first_good = np.argmax(good, axis=0)
+    shape_index = np.repeat(np.arange(n_shapes), n_rows)
+    row_index = np.tile(np.arange(n_rows), n_shapes)
+    fit = np.where(has_good[row_index], shape_index == first_good[row_index], ok)
+    sel = np.flatnonzero(fit)
+    window = window[sel]
+    pts = q[window % m]
+    seg = np.diff(pts, axis=1)
+    steps = np.linalg.norm(seg, axis=2)
+    span = np.diff(window, axis=1).astype(np.float64)      # index steps each chord spans
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        deviation, amplification, t, xf, weights = _cubic_deviation(
+            q, qi[row_index[sel]], window, steps, np.concatenate(x0s)[sel])
+        h = steps.sum(axis=1) / np.maximum(window[:, -1] - window[:, 0], 1)
+        node = np.prod(np.abs(t - xf[:, None]), axis=1) / h**4
+        heading = np.arctan2(seg[..., 1], seg[..., 0])
+        turn = np.abs(np.mod(np.diff(heading, axis=1) + np.pi, 2 * np.pi) - np.pi)  # (n, 2)
+        turn_per_step = turn / (0.5 * (span[:, :-1] + span[:, 1:]))
+        kappa = turn / (0.5 * (steps[:, :-1] + steps[:, 1:]))
+        e_turn = h * turn_per_step.max(axis=1) ** 3 * node / 24.0
+        e_jump = np.abs(kappa[:, 0] - kappa[:, 1]) * h**2 * node / 24.0
+        # an extrapolation (all 4 points on one side) needs node / 4 times the evidence; an
+        # interpolation is covered by the allowances, which grow with the node product
+        floor = np.maximum(node / 4.0, 1.0)
+        if wide:  # a window skipping suspects: an interpolation is covered by the allowances
+            one_sided = (window[:, 0] > i[row_index[sel]]) | (window[:, -1] < i[row_index[sel]])
+            floor = np.where(one_sided, floor, 1.0)
+    allowance = e_turn + e_jump
+    valid = np.isfinite(deviation) & np.isfinite(allowance) & np.isfinite(floor)
+    # per row: the fitted shape of highest preference that gave a finite result
+    order = np.lexsort((shape_index[sel][valid], row_index[sel][valid]))
+    rows_valid = row_index[sel][valid][order]
+    first = np.r_[True, rows_valid[1:] != rows_valid[:-1]]
+    chosen = np.flatnonzero(valid)[order][first]           # into the fitted arrays
+    rows = rows_valid[first]
+    out = {
+        "deviation": np.zeros(n_rows), "amplification": np.ones(n_rows),
+        "allowance": np.zeros(n_rows), "floor": np.ones(n_rows),
+        "window": np.zeros((n_rows, _WINDOW), dtype=np.int64),
+        "weights": np.zeros((n_rows, _WINDOW)), "ok": np.zeros(n_rows, bool),
+    }
+    for key, value in (("deviation", deviation), ("amplification", amplification),
+                       ("allowance", allowance), ("floor", floor), ("window", window % m),
+                       ("weights", weights)):
+        out[key][rows] = value[chosen]
+    out["ok"][rows] = True
+    picked = shape_index[sel][chosen]
+    regular_row = np.zeros(n_rows, bool)
+    regular_row[rows] = regular[sel][chosen]
+    out["regular"] = regular_row
+    balanced = np.zeros(n_rows, bool)
+    balanced[rows] = regular[sel][chosen] & (picked == 0)
+    out["balanced"] = balanced
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class SectionDeviations:
+    """Each point's deviation from its neighbours' prediction, and what the test allows it.
+
+    Attributes
+    ----------
+    deviation : (m,) float
+        Signed normal distance (mm, positive outside) of each ordered point from the cubic
+        through its preferred window, the point left out.
+    amplification : (m,) float
+        ``sqrt(1 + sum w^2)`` of that prediction (noise of ``deviation`` / probe noise).
+    allowance : (m,) float
+        ``MODEL_FACTOR * (E_turn + E_jump)`` (mm).
+    floor : (m,) float
+        ``ABSOLUTE_THRESHOLD`` times the window's node factor (mm).
+    regular : (m,) bool
+        A regular window was found.
+    balanced : (m,) bool
+        It is the 2 + 2 window (the noise estimate uses these).
+    testable : (m,) bool
+        The point has 4 neighbours in its gap-free stretch (a stretch of fewer than 5 points is
+        not tested).
+    irregular : (m,) float
+        :data:`IRREGULAR_ALLOWANCE` where no window is regular, else 0 (added to the threshold).
+    excess : (m,) float
+        Over the leave-two-out variants, the smallest ``|deviation| / threshold`` (filled in by
+        :func:`section_deviations` for a given noise; > 1 flags the point).
+    """
+
+    deviation: np.ndarray
+    amplification: np.ndarray
+    allowance: np.ndarray
+    floor: np.ndarray
+    regular: np.ndarray
+    balanced: np.ndarray
+    testable: np.ndarray
+    excess: np.ndarray
+    irregular: np.ndarray
+
+    def threshold(self, noise: float) -> np.ndarray:
+        """(m,) float: the deviation (mm) beyond which a point is an outlier, for probe noise
+        ``noise`` (mm)."""
+        return np.maximum.reduce([self.floor, NOISE_FACTOR * noise * self.amplification,
+                                  self.allowance]) + self.irregular
+
+
+def _predictions(ordered: np.ndarray, gaps, kept=None):
+    """The base prediction and the leave-two-out variants of every ordered point, all in one
+    batch, from the ``kept`` points only (default all); each variant records which neighbour it
+    leaves out (``dropped``, an index into ``ordered``, -1 if none)."""
+    m = len(ordered)
+    before, after, n_before, n_after = _side_neighbours(m, gaps, _REACH, kept)
+    sets = [(before, after, n_before, n_after, np.full(m, -1))]
+    for col in range(_LEAVE_OUT):
+        b2, nb2 = _drop_column(before, n_before, col)
+        sets.append((b2, after, nb2, n_after, np.where(n_before > col, before[:, col] % m, -1)))
+        a2, na2 = _drop_column(after, n_after, col)
+        sets.append((before, a2, n_before, na2, np.where(n_after > col, after[:, col] % m, -1)))
+    stacked = [np.concatenate([x[k] for x in sets]) for k in range(5)]
+    tested = np.tile(np.arange(m), len(sets))
+    out = _best_window(ordered, tested, *stacked[:4], wide=kept is not None)
+    variants = []
+    for v in range(len(sets)):
+        part = {key: value[v * m:(v + 1) * m] for key, value in out.items()}
+        part["dropped"] = stacked[4][v * m:(v + 1) * m]
+        variants.append(part)
+    return variants
+
+
+def _threshold(v: dict, noise: float, absolute: float) -> np.ndarray:
+    irregular = np.where(v["regular"], 0.0, IRREGULAR_ALLOWANCE)
+    return np.maximum.reduce([absolute * v["floor"], NOISE_FACTOR * noise * v["amplification"],
+                              MODEL_FACTOR * v["allowance"]]) + irregular
+
+
+def _deviations(variants, noise: float, absolute: float) -> SectionDeviations:
+    base = variants[0]
+    floor = absolute * base["floor"]
+    allowance = MODEL_FACTOR * base["allowance"]
+    irregular = np.where(base["regular"], 0.0, IRREGULAR_ALLOWANCE)
+    threshold = _threshold(base, noise, absolute)
+    # A variant that leaves out a neighbour which itself deviates by more than ``absolute`` is
+    # judged by its own (wider) threshold: that neighbour is the suspect, and the point is
+    # cleared if its prediction without it is as good as that window allows. Any other variant
+    # is judged by the point's own threshold, so that a clean neighbour's removal (a worse
+    # window) cannot explain a real outlier away.
+    suspect = np.abs(base["deviation"]) > absolute
+    excess = np.full(len(floor), np.inf)
+    for v in variants:
+        dropped = np.maximum(v["dropped"], 0)
+        own = ((v["dropped"] >= 0) & suspect[dropped]
+               & (np.abs(v["deviation"]) <= 0.5 * np.abs(base["deviation"])))
+        limit = np.where(own, _threshold(v, noise, absolute), threshold)
+        ratio = np.where(v["ok"], np.abs(v["deviation"]) / limit, np.inf)
+        excess = np.minimum(excess, ratio)
+    excess = np.where(base["ok"], excess, 0.0)
+    return SectionDeviations(
+        deviation=base["deviation"], amplification=base["amplification"], allowance=allowance,
+        floor=floor, regular=base["regular"], balanced=base["balanced"], testable=base["ok"],
+        excess=excess, irregular=irregular,
+    )
+
+
+def section_deviations(ordered, *, gaps=None, noise: float = 0.0,
+                       absolute: float = ABSOLUTE_THRESHOLD) -> SectionDeviations:
+    """Leave-one-out (and leave-two-out) deviations of the ordered points of one section.
+
+    Parameters
+    ----------
+    ordered : (m, 2) float
+        The points in order round the section, counter-clockwise
+        (``points2[order_points(points2)]``).
+    gaps : list of (int, int), optional
+        Steps that are gaps (:func:`bladerepair.section.find_gaps`, the default); no window
+        reaches across one.
+    noise : float
+        Probe noise (mm), for the threshold.
+    absolute : float
+        :data:`ABSOLUTE_THRESHOLD` unless given.
+
+    Returns
+    -------
+    SectionDeviations
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> phi = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    >>> ring = np.c_[20 * np.cos(phi), 5 * np.sin(phi)]            # an ellipse, counter-clockwise
+    >>> normal = np.c_[5 * np.cos(phi), 20 * np.sin(phi)]
+    >>> ring[17] += 0.05 * normal[17] / np.linalg.norm(normal[17])   # 0.05 mm outwards
+    >>> d = section_deviations(ring, noise=0.001)
+    >>> np.flatnonzero(d.excess > 1).tolist(), round(float(d.deviation[17]), 2)
+    ([17], 0.05)
+    """
+    q = np.asarray(ordered, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 2 or len(q) < _WINDOW + 1:
+        raise ValueError(f"ordered must have shape (m, 2) with m >= {_WINDOW + 1}, got {q.shape}")
+    if gaps is None:
+        gaps = find_gaps(q)
+    return _deviations(_predictions(q, list(gaps)), float(noise), float(absolute))
+
+
+# --- the measurement ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Outlier:
+    """One point flagged as a gross outlier.
+
+    Attributes
+    ----------
+    section_id : int
+    index : int
+        Position of the point in ``Measurement.points[s]`` (file order within the section).
+    row : int
+        Its line in the measurement file (1-based).
+    deviation : float
+        Signed normal distance (mm) from the curve through its neighbours; positive outside the
+        material (a probe hit on something on the surface), negative inside.
+    threshold : float
+        What the test allowed there (mm).
+    """
+
+    section_id: int
+    index: int
+    row: int
+    deviation: float
+    threshold: float
+
+    def describe(self, label: str, *, dropped: bool = False) -> str:
+        """One line for a person: ``<file>: line <n>: section <id>: ...``; ``dropped`` says it
+        was left out of the repair."""
+        where = "outside" if self.deviation > 0 else "inside"
+        fix = ("left out of the repair (--drop-outliers)" if dropped else
+               "re-measure it, or pass --drop-outliers to leave it out")
+        return (f"{label}: line {self.row}: section {self.section_id}: the point is "
+                f"{abs(self.deviation):.3f} mm {where} the curve through its neighbours (the test "
+                f"allows {self.threshold:.3f} mm there): a gross outlier, e.g. a probe hit on "
+                f"debris; {fix}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {"section": self.section_id, "line": self.row, "deviation": self.deviation,
+                "threshold": self.threshold}
+
+
+@dataclass(frozen=True, slots=True)
+class OutlierReport:
+    """The outliers of a measurement.
+
+    Attributes
+    ----------
+    outliers : tuple of Outlier
+        In file order.
+    noise : float
+        Robust estimate of the probe noise along the normal (mm), used in the thresholds.
+    n_points : int
+        Points looked at.
+    n_tested : int
+        Points that had 4 neighbours in their gap-free stretch.
+    untested_sections : tuple of int
+        Sections whose points could not be ordered (the repair reports why).
+    """
+
+    outliers: tuple
+    noise: float
+    n_points: int
+    n_tested: int
+    untested_sections: tuple = ()
+
+    @property
+    def rows(self) -> tuple:
+        """File lines of the outliers."""
+        return tuple(o.row for o in self.outliers)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (``summary.json``)."""
+        return {"noise": self.noise, "n_points": self.n_points, "n_tested": self.n_tested,
+                "untested_sections": list(self.untested_sections),
+                "outliers": [o.to_dict() for o in self.outliers]}
+
+
+def _runs_of(mask: np.ndarray) -> np.ndarray:
+    """(m,) int: the length of the cyclic run of True that each True entry belongs to."""
+    m = len(mask)
+    if mask.all():
+        return np.full(m, m)
+    start = int(np.flatnonzero(~mask)[0])
+    rolled = np.roll(mask, -start)                         # starts with False
+    edges = np.diff(np.r_[0, rolled.astype(int), 0])
+    begins, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    length = np.zeros(m, dtype=np.int64)
+    for b, e in zip(begins, ends, strict=True):             # a loop over runs, not points
+        length[b:e] = e - b
+    return np.roll(length, start)
+
+
+def _flags(ordered, gaps, d: SectionDeviations, sigma: float, absolute: float) -> np.ndarray:
+    """The outliers of one section: the strongest candidate of each neighbourhood (pass 1);
+    inside a cluster of suspects, the points that deviate from their non-suspect neighbours
+    (pass 2), or pass 1's pick unless it lies within half its threshold of them.
+
+    An isolated outlier makes 3 suspects in a row (itself and the two neighbours it pulls by 2/3
+    of its size); two or three outliers within 2 points of each other make 4 or more, and there
+    each one's leave-two-out variants all still hold another, so pass 1 misses them (and can flag
+    the clean point between two). In such a run every point is tested again against the nearest
+    points that are not suspects (a wider window; :data:`SUSPECT_FRACTION`).
+    """
+    ratio = np.where(d.testable, d.excess, 0.0)
+    flag = ratio > 1.0
+    for shift in (1, 2):
+        flag &= (ratio >= np.roll(ratio, shift)) & (ratio >= np.roll(ratio, -shift))
+    suspect = d.testable & (np.abs(d.deviation) > SUSPECT_FRACTION * d.threshold(sigma))
+    cluster = _runs_of(suspect) >= 4
+    if cluster.any():
+        d2 = _deviations(_predictions(ordered, gaps, kept=~suspect), sigma, absolute)
+        # pass 1's pick stands unless its non-suspect neighbours clear it: its deviation from
+        # them under half its pass-1 threshold (the clean point between two outliers)
+        cleared = np.abs(d2.deviation) < 0.5 * d.threshold(sigma)
+        again = d2.testable & ((d2.excess > 1.0) | (flag & ~cleared))
+        flag = np.where(cluster, again, flag)
+    return flag
+
+
+def _noise_estimate(per_section) -> float:
+    """Probe noise (mm): 1.4826 x the median absolute deviation of ``deviation / amplification``
+    over the balanced (2 + 2) windows, leaving out every point within 2 of one that the noise-free
+    test flags (an outlier pulls its neighbours' deviations by up to 2/3 of its size, and a file
+    with many outliers would otherwise raise the noise estimate and hide them)."""
+    z = []
+    for d in per_section:
+        suspect = d.testable & (d.excess > 1.0)
+        near = np.zeros(len(suspect), bool)
+        for shift in range(-2, 3):
+            near |= np.roll(suspect, shift)
+        use = d.testable & d.balanced & ~near
+        z.append(d.deviation[use] / d.amplification[use])
+    z = np.concatenate(z) if z else np.zeros(0)
+    if z.size < 8:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(z - np.median(z))))
+
+
+def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
+                  noise: float | None = None) -> OutlierReport:
+    """Find the gross outliers of every section of a measurement.
+
+    Parameters
+    ----------
+    measurement : Measurement
+        As read (``bladerepair.io.measurement.read_measurements``), probe radius compensated.
+    absolute : float
+        Smallest flagged deviation with a regular window (mm).
+    noise : float, optional
+        Probe noise (mm); by default estimated from the measurement itself.
+
+    Returns
+    -------
+    OutlierReport
+
+    Notes
+    -----
+    Sections are ordered as the repair orders them; a section that cannot be ordered is skipped
+    here (the repair then says why). One loop over sections; every point of a section at once.
+    """
+    frame = measurement.frame
+    prepared = []
+    untested = []
+    for s in range(measurement.n_sections):
+        uv = frame.to_plane(measurement.points[s])[0]
+        try:
+            order = order_points(uv)
+        except Exception:  # noqa: BLE001 - the repair names the problem; here: not tested
+            untested.append(int(measurement.section_ids[s]))
+            continue
+        if len(order) < _WINDOW + 1:
+            untested.append(int(measurement.section_ids[s]))
+            continue
+        ordered = uv[order]
+        # An intact section has no gap by definition; the gap finder's nose rule (a step that
+        # turns the outline by > 120 degrees) fires on an outlier at a small edge, which would
+        # cut the windows there and hide it.
+        gaps = [] if measurement.status[s] == "intact" else find_gaps(ordered)
+        prepared.append((s, order, ordered, gaps, _predictions(ordered, gaps)))
+    first = [_deviations(v, 0.0, absolute) for *_, v in prepared]
+    sigma = _noise_estimate(first) if noise is None else float(noise)
+    outliers = []
+    n_tested = 0
+    for s, order, ordered, gaps, variants in prepared:
+        d = _deviations(variants, sigma, absolute)
+        flag = _flags(ordered, gaps, d, sigma, absolute)
+        n_tested += int(d.testable.sum())
+        threshold = d.threshold(sigma)
+        for k in np.flatnonzero(flag):
+            index = int(order[k])
+            outliers.append(Outlier(
+                section_id=int(measurement.section_ids[s]), index=index,
+                row=int(measurement.rows[s][index]), deviation=float(d.deviation[k]),
+                threshold=float(threshold[k])))
+    outliers.sort(key=lambda o: o.row)
+    return OutlierReport(outliers=tuple(outliers), noise=sigma,
+                         n_points=int(measurement.n_points), n_tested=n_tested,
+                         untested_sections=tuple(untested))
+
+
+def without_outliers(measurement, report: OutlierReport):
+    """A copy of the measurement without the reported outliers.
+
+    Heights are recomputed from the remaining points. Raises
+    :class:`~bladerepair.errors.InputError` if a section would be left with fewer points than a
+    section needs (:data:`bladerepair.io.measurement.MIN_POINTS_PER_SECTION`).
+    """
+    from bladerepair.errors import InputError
+    from bladerepair.io.measurement import MIN_POINTS_PER_SECTION, Measurement
+
+    if not report.outliers:
+        return measurement
+    drop: dict[int, list[int]] = {}
+    for o in report.outliers:
+        drop.setdefault(o.section_id, []).append(o.index)
+    points, normals, rows, heights = [], [], [], []
+    label = measurement.path or "measurement"
+    for s in range(measurement.n_sections):
+        sid = int(measurement.section_ids[s])
+        keep = np.ones(len(measurement.points[s]), bool)
+        keep[drop.get(sid, [])] = False
+        if keep.sum() < MIN_POINTS_PER_SECTION:
+            raise InputError(
+                f"{label}: section {sid}: dropping its {int((~keep).sum())} outliers leaves "
+                f"{int(keep.sum())} points, fewer than the {MIN_POINTS_PER_SECTION} a section needs; "
+                "re-measure the section")
+        p = measurement.points[s][keep]
+        points.append(p)
+        q = measurement.normals[s]
+        normals.append(None if q is None else q[keep])
+        rows.append(measurement.rows[s][keep])
+        heights.append(float(np.mean(p @ measurement.frame.axis)))
+    return Measurement(path=measurement.path, frame=measurement.frame,
+                       section_ids=measurement.section_ids, heights=np.array(heights),
+                       status=measurement.status, points=tuple(points), normals=tuple(normals),
+                       rows=tuple(rows), comments=measurement.comments)

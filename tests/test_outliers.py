@@ -1,0 +1,182 @@
+"""The gross-outlier detector (bladerepair.outliers): planted outliers found by their rows, clean
+simulated blades left alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bladerepair.errors import InputError
+from bladerepair.io.measurement import Measurement
+from bladerepair.outliers import (
+    ABSOLUTE_THRESHOLD,
+    Outlier,
+    OutlierReport,
+    find_outliers,
+    section_deviations,
+    without_outliers,
+)
+from bladerepair.section import Frame
+from bladerepair.synth import Defect, measure, preset
+
+FRAME = Frame.from_axis((0.0, 0.0, 1.0))
+NOISE = 0.002  # mm: the middle of the 1-5 µm the detector is specified for
+OUTLIER = 0.05  # mm: the issue's gross outlier
+
+
+def _simulate(name: str, *, seed: int = 0):
+    """5 sections at the paper's density, section 3 defective on the pressure side."""
+    blade = preset(name)
+    heights = blade.heights(5)
+    width = blade.section(heights[2]).part_length("pressure") / 3.5
+    defect = Defect("pressure", 0.5, width, sections=(3, 3))
+    return measure(blade, heights, points_per_part="density", defect=defect, noise=NOISE,
+                   rng=seed)
+
+
+def _as_measurement(sim, points=None, order=None) -> Measurement:
+    """The simulated rows as a Measurement whose rows are the lines of a file written in order
+    (header on line 1); ``order`` permutes the rows within each section."""
+    pts = sim.points if points is None else points
+    groups = [sim.rows(s) for s in sim.ids]
+    if order is not None:
+        groups = [order(g) for g in groups]
+    return Measurement(
+        path="blade.csv", frame=FRAME, section_ids=sim.ids,
+        heights=[float(np.mean(pts[g, 2])) for g in groups],
+        status=sim.section_status, points=tuple(pts[g] for g in groups),
+        normals=(None,) * len(groups), rows=tuple(g + 2 for g in groups))
+
+
+def _mid(sim, section_id: int, part: int) -> int:
+    """Row index (into sim.points) of the middle point of one part of one section."""
+    rows = sim.rows(section_id)
+    on = rows[sim.part[rows] == part]
+    return int(on[len(on) // 2])
+
+
+def _plant(sim, planted: dict) -> np.ndarray:
+    """Move the rows ``planted`` {row: signed size (mm)} along the exact outward normal."""
+    pts = sim.points.copy()
+    for row, size in planted.items():
+        pts[row] += size * sim.surface_normals[row]
+    return pts
+
+
+@pytest.mark.parametrize("name", ["compressor", "turbine", "fan"])
+def test_clean_blades_have_no_outliers(name):
+    sim = _simulate(name)
+    report = find_outliers(_as_measurement(sim))
+    assert report.outliers == ()
+    assert report.n_tested == report.n_points == len(sim.points)
+    # the noise is estimated from the points themselves (1.4826 MAD): within a factor 2 of 2 µm
+    assert 0.5 * NOISE < report.noise < 2.0 * NOISE
+
+
+@pytest.mark.parametrize("name", ["compressor", "turbine", "fan"])
+def test_planted_outliers_are_found_by_their_lines(name):
+    sim = _simulate(name, seed=1)
+    planted = {
+        _mid(sim, 1, 1): +OUTLIER,   # intact section, mid suction side, outwards (debris)
+        _mid(sim, 3, 1): -OUTLIER,   # defective section, its sound suction side, inwards
+        _mid(sim, 5, 3): +OUTLIER,   # intact section, mid pressure side
+    }
+    report = find_outliers(_as_measurement(sim, _plant(sim, planted)))
+    assert report.rows == tuple(sorted(r + 2 for r in planted))  # exactly these, no neighbour
+    for o in report.outliers:
+        size = planted[o.row - 2]
+        assert np.sign(o.deviation) == np.sign(size)
+        assert abs(abs(o.deviation) - OUTLIER) < 0.01  # the normal distance, within the noise
+        assert o.threshold < abs(o.deviation)
+
+
+@pytest.mark.parametrize("name", ["compressor", "turbine"])
+def test_outlier_at_the_leading_edge_nose_is_found(name):
+    # the compressor's leading edge is 0.2 mm in radius, probed with 7 points 0.1 mm apart
+    sim = _simulate(name, seed=2)
+    rows = sim.rows(2)
+    nose = int(rows[np.argmin(np.abs(sim.s[rows] - 0.5 * sim.s[rows][sim.part[rows] == 0].max()))])
+    assert sim.part[nose] == 0
+    report = find_outliers(_as_measurement(sim, _plant(sim, {nose: OUTLIER})))
+    assert report.rows == (nose + 2,)
+
+
+def test_two_outliers_three_points_apart_are_both_found():
+    sim = _simulate("compressor", seed=3)
+    mid = _mid(sim, 4, 1)
+    for sign in (1.0, -1.0):
+        planted = {mid: OUTLIER, mid + 3: sign * OUTLIER}
+        report = find_outliers(_as_measurement(sim, _plant(sim, planted)))
+        assert report.rows == (mid + 2, mid + 5)
+
+
+@pytest.mark.parametrize("apart", [1, 2])
+def test_outliers_closer_together_never_flag_a_clean_point(apart):
+    # two outliers one or two points apart can hide each other (module notes); the clean point
+    # between them, pulled by both, must not be reported in their place
+    sim = _simulate("turbine", seed=3)
+    mid = _mid(sim, 4, 1)
+    for sign in (1.0, -1.0):
+        planted = {mid: OUTLIER, mid + apart: sign * OUTLIER}
+        report = find_outliers(_as_measurement(sim, _plant(sim, planted)))
+        assert set(report.rows) <= {mid + 2, mid + apart + 2}
+
+
+def test_a_smaller_deviation_is_not_an_outlier():
+    sim = _simulate("compressor", seed=4)
+    row = _mid(sim, 2, 3)
+    report = find_outliers(_as_measurement(sim, _plant(sim, {row: 0.6 * ABSOLUTE_THRESHOLD})))
+    assert report.outliers == ()
+
+
+def test_row_order_and_direction_do_not_matter():
+    # clockwise (reversed) and shuffled sections: the same outliers, by the same lines
+    sim = _simulate("turbine", seed=5)
+    planted = {_mid(sim, 2, 1): OUTLIER, _mid(sim, 4, 3): -OUTLIER}
+    pts = _plant(sim, planted)
+    rng = np.random.default_rng(0)
+    expected = tuple(sorted(r + 2 for r in planted))
+    for order in (lambda g: g[::-1], lambda g: rng.permutation(g)):
+        assert find_outliers(_as_measurement(sim, pts, order)).rows == expected
+
+
+def test_without_outliers_drops_exactly_those_points():
+    sim = _simulate("fan", seed=6)
+    row = _mid(sim, 2, 1)
+    measurement = _as_measurement(sim, _plant(sim, {row: OUTLIER}))
+    report = find_outliers(measurement)
+    clean = without_outliers(measurement, report)
+    assert clean.n_points == measurement.n_points - 1
+    assert row + 2 not in clean.rows[1] and row + 2 in measurement.rows[1]
+    np.testing.assert_array_equal(clean.points[0], measurement.points[0])
+    assert clean.heights[1] == pytest.approx(np.mean(clean.points[1][:, 2]), abs=1e-12)
+    assert find_outliers(clean).outliers == ()
+    assert without_outliers(clean, find_outliers(clean)) is clean
+
+
+def test_without_outliers_refuses_to_leave_too_few_points():
+    sim = _simulate("compressor")
+    measurement = _as_measurement(sim)
+    n = len(measurement.points[0])
+    report = OutlierReport(
+        outliers=tuple(Outlier(1, k, int(measurement.rows[0][k]), 0.1, 0.025)
+                       for k in range(n - 7)),
+        noise=NOISE, n_points=measurement.n_points, n_tested=measurement.n_points)
+    with pytest.raises(InputError, match=r"blade\.csv: section 1: .* leaves 7 points"):
+        without_outliers(measurement, report)
+
+
+def test_describe_is_one_line_with_file_line_and_section():
+    o = Outlier(section_id=4, index=3, row=57, deviation=-0.0512, threshold=0.025)
+    text = o.describe("m.csv")
+    assert "\n" not in text
+    assert text.startswith("m.csv: line 57: section 4: ")
+    assert "0.051 mm inside" in text and "--drop-outliers" in text
+    assert "left out" in o.describe("m.csv", dropped=True)
+
+
+def test_section_deviations_checks_its_input():
+    with pytest.raises(ValueError, match="shape"):
+        section_deviations(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="shape"):
+        section_deviations(np.zeros((10, 3)))
