@@ -11,8 +11,8 @@ random constraints, the loft through random sections, the whole repair's equivar
 motions (about the stacking axis, and a tilted stack: 1e-9 mm for the default repair, the
 one-way repair to its iteration tolerances), and the command line on random bytes.
 
-Findings: the registration of the turbine's suction side with a wide gap is wrong without an
-error (a strict xfail, below); the one-way repair is equivariant only to ~1e-9 mm (ONE_WAY_TOL).
+Findings: the registration of the turbine's suction side with a wide gap was wrong without an
+error (fixed: register restarts from the edge centres, tested below); the one-way repair is equivariant only to ~1e-9 mm (ONE_WAY_TOL).
 
 Kept cheap (small ``max_examples``): the whole file runs in well under 25 s on one idle core.
 """
@@ -153,10 +153,10 @@ def test_section_parts_interpolate_their_points_and_meet_the_closed_curve(name, 
 
 _COUNTS = (12, 40, 9, 40)  # points on the LE, suction side, TE, pressure side
 
-#: The blades and sides on which a 30 % gap is registered exactly; the turbine's suction side is
-#: not (see the xfail below).
+#: The blades and sides on which a 30 % gap is registered exactly (the turbine's suction side only
+#: since register restarts from the edge centres, see the test below).
 _GAPPED = [("compressor", "suction"), ("compressor", "pressure"), ("fan", "suction"),
-           ("fan", "pressure"), ("turbine", "pressure")]
+           ("fan", "pressure"), ("turbine", "pressure"), ("turbine", "suction")]
 
 
 def _gapped_registration(name, frac, angle, tx, ty, gap, side, where):
@@ -206,13 +206,11 @@ def test_register_recovers_a_rigid_motion_with_the_features_read_off_the_data(bl
     assert reg.rms < 1e-8
 
 
-@pytest.mark.xfail(strict=True, reason="registration.register: on the turbine's suction side a "
-                   "gap of >= 16 % of the points gives a wrong motion (rms 2-3 mm) without an "
-                   "error, even with no motion at all: the coarse translation (centroid of the "
-                   "points against the reference's area centroid) is ~6 mm off and ICP settles "
-                   "in a wrong minimum")
 @pytest.mark.parametrize("gap", [0.16, 0.3])
 def test_register_recovers_the_turbine_with_a_suction_side_gap(gap):
+    """Found by this file: with >= 16 % of the turbine's suction side missing the matched-stretch
+    translation was 6.7 mm off and ICP "converged" 2-3 mm RMS away; register now restarts from the
+    edge centres when the RMS is implausible and keeps the best."""
     error, reg = _gapped_registration("turbine", 0.5, 0.0, 0.0, 0.0, gap, "suction", 0.5)
     assert error < 1e-8, (error, reg.rms, reg.converged)
 

@@ -192,10 +192,11 @@ def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray)
     rows = np.arange(len(u))
     nq = len(q)
     r0, r1, r2 = rho[rows, (j - 1) % nq], rho[rows, j], rho[rows, (j + 1) % nq]
-    curv = r0 - 2 * r1 + r2
-    ok = np.isfinite(curv) & (curv > 0)
-    shift = np.where(ok, 0.5 * (r0 - r2) / np.where(ok, curv, 1.0), 0.0)
-    radius = np.where(ok, r1 - 0.25 * (r0 - r2) * shift, r1)
+    with np.errstate(invalid="ignore"):  # inf - inf next to a contact with no disc: not used
+        curv = r0 - 2 * r1 + r2
+        ok = np.isfinite(curv) & (curv > 0)
+        shift = np.where(ok, 0.5 * (r0 - r2) / np.where(ok, curv, 1.0), 0.0)
+        radius = np.where(ok, r1 - 0.25 * (r0 - r2) * shift, r1)
     step = uq[1] - uq[0]
     return radius, p + radius[:, None] * n, np.mod(uq[j] + shift * step, 1.0)
 

@@ -468,6 +468,11 @@ def _gauss_newton_step(curve, x, proj, keep, rotation, translation, trim):
 # --- the two steps together ---------------------------------------------------------------------
 
 
+#: RMS (mm) above which :func:`register` restarts the precise step from the edge centres: far above
+#: CMM noise and the change of shape between neighbouring sections of the presets (1-30 µm).
+_RESTART_RMS = 0.05
+
+
 def register(
     reference_curve: BSpline,
     reference_features,
@@ -541,6 +546,19 @@ def register(
     reg = precise_register(
         reference_curve, q, R0=rotation, T0=translation, tol=tol, trim=trim, method=method
     )
+    if reg.rms > _RESTART_RMS:
+        # A gap can leave the matched-stretch translation millimetres off (measured: the turbine's
+        # suction side with 16 % or more of the points missing, 6.7 mm), and ICP then settles in a
+        # wrong minimum that still "converges". Restart from each edge centre found on both
+        # sections (T = O_meas - R O_ref) and keep the smallest RMS.
+        for name in ("le_center", "te_center"):
+            o_ref, o_meas = _vector(reference_features, name), _vector(measured_features, name)
+            if o_ref is None or o_meas is None:
+                continue
+            other = precise_register(reference_curve, q, R0=rotation, T0=o_meas - rotation @ o_ref,
+                                     tol=tol, trim=trim, method=method)
+            if other.rms < reg.rms:
+                reg = other
     return Registration(
         rotation=reg.rotation,
         translation=reg.translation,
