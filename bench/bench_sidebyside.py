@@ -90,27 +90,11 @@ def timed(fn, repeats=3, min_time=0.05):
 
 
 def occ_curve(spline):
-    """Our periodic 2D scipy BSpline as an OCC ``Geom_BSplineCurve`` in z = 0 (bench_projection)."""
-    from OCP.Geom import Geom_BSplineCurve
-    from OCP.gp import gp_Pnt
-    from OCP.TColgp import TColgp_Array1OfPnt
-    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+    """Our periodic 2D scipy BSpline as an OCC ``Geom_BSplineCurve`` in z = 0 (bench_projection's)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_projection import _occ_curve
 
-    n = bspline.n_control_points(spline)
-    c = spline.c[: n + spline.k]
-    poles = TColgp_Array1OfPnt(1, n)
-    for i in range(n):
-        poles.SetValue(i + 1, gp_Pnt(float(c[i, 0]), float(c[i, 1]), 0.0))
-    a, b = bspline.domain(spline)
-    t = spline.t
-    inner = t[(t >= a - 1e-15) & (t <= b + 1e-15)]
-    knots, mult = np.unique(inner, return_counts=True)
-    kn = TColStd_Array1OfReal(1, len(knots))
-    mu = TColStd_Array1OfInteger(1, len(knots))
-    for i, (kv, m) in enumerate(zip(knots, mult, strict=True)):
-        kn.SetValue(i + 1, float(kv))
-        mu.SetValue(i + 1, int(m))
-    return Geom_BSplineCurve(poles, kn, mu, spline.k, True)
+    return _occ_curve(spline)
 
 
 def occ_values(curve, u) -> np.ndarray:

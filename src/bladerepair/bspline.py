@@ -441,7 +441,7 @@ class Projection:
 
 
 def _dense_parameters(spline: BSpline, per_span: int, window=None) -> np.ndarray:
-    t, k = spline.t, spline.k
+    t = spline.t
     a, b = domain(spline)
     knots = np.unique(t[(t >= a) & (t <= b)])
     if window is not None:
@@ -946,7 +946,7 @@ def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
 
 def _span_lengths(spline: BSpline) -> tuple[np.ndarray, np.ndarray]:
     """Distinct knots in the domain and the arc length of each span between them."""
-    t, k = spline.t, spline.k
+    t = spline.t
     a, b = domain(spline)
     knots = np.unique(t[(t >= a) & (t <= b)])
     half = np.diff(knots) / 2

@@ -16,7 +16,13 @@ from bladerepair.checks import check_measurement, check_result, collect_warnings
 from bladerepair.errors import InputError
 from bladerepair.io.atomic import atomic_write, staged_outputs
 from bladerepair.io.measurement import read_measurements
-from bladerepair.io.sections import points_block, sections_document, summary_document, write_json, write_sections_csv
+from bladerepair.io.sections import (
+    points_block,
+    sections_document,
+    summary_document,
+    write_json,
+    write_sections_csv,
+)
 from bladerepair.repair import RepairResult, repair_blade
 
 __all__ = ["RepairRun", "run_repair", "write_measured_points"]

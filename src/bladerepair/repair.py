@@ -297,9 +297,7 @@ class _HeightPrior:
                 a, b = b, a
             sides = []
             for lo, hi in ((a, b + (b < a)), (b, a + (a < b))):
-                grid = np.linspace(lo, hi, 4001)
-                speed = np.linalg.norm(s.curve(np.mod(grid, 1.0), 1), axis=1)
-                cum = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+                grid, cum = _arc_table(s.curve, lo, hi, 4001)
                 sides.append(s.curve(np.mod(np.interp(fractions * cum[-1], cum, grid), 1.0)))
             samples.append(np.vstack(sides))
         self.samples = np.array(samples)

@@ -70,6 +70,7 @@ from scipy.spatial import cKDTree
 
 from bladerepair.bspline import (
     DEGREE,
+    _periodic_knots,
     is_closed,
     parameterize,
     project_points,
@@ -869,17 +870,8 @@ class BladeSurface:
             prev_u[acc], prev_v[acc] = u[acc], v[acc]
             vv = v[active]
             g1, g2 = _dot(r, Su), _dot(r, Sv)
-            h11 = a11 + _dot(r, Suu)
-            h12 = a12 + _dot(r, Suv)
-            h22 = a22 + _dot(r, Svv)
-            newton = (h11 > 0) & (h11 * h22 - h12 * h12 > 0)
-            h11 = np.where(newton, h11, a11)
-            h12 = np.where(newton, h12, a12)
-            h22 = np.where(newton, h22, a22)
-            det = h11 * h22 - h12 * h12
-            det = np.where(det > 0, det, 1.0)
-            su = -(h22 * g1 - h12 * g2) / det
-            sv = -(h11 * g2 - h12 * g1) / det
+            su, sv, h11, h12, h22 = _newton_step(g1, g2, a11, a12, a22, a11 + _dot(r, Suu),
+                                                 a12 + _dot(r, Suv), a22 + _dot(r, Svv))
             pinned = ((vv <= v_lo) & (sv < 0)) | ((vv >= v_hi) & (sv > 0))
             su = np.where(pinned, -g1 / h11, su)
             sv = np.where(pinned, 0.0, sv)
@@ -953,17 +945,9 @@ class BladeSurface:
             a11 = np.einsum("ij,ij->i", su, su)
             a12 = np.einsum("ij,ij->i", su, sv)
             a22 = np.einsum("ij,ij->i", sv, sv)
-            h11 = a11 + np.einsum("ij,ij->i", r, d[2, 0])
-            h12 = a12 + np.einsum("ij,ij->i", r, d[1, 1])
-            h22 = a22 + np.einsum("ij,ij->i", r, d[0, 2])
-            newton = (h11 > 0) & (h11 * h22 - h12 * h12 > 0)
-            h11 = np.where(newton, h11, a11)
-            h12 = np.where(newton, h12, a12)
-            h22 = np.where(newton, h22, a22)
-            det = h11 * h22 - h12 * h12
-            det = np.where(det > 0, det, 1.0)
-            step_u = -(h22 * g1 - h12 * g2) / det
-            step_v = -(h11 * g2 - h12 * g1) / det
+            step_u, step_v, h11, _, _ = _newton_step(
+                g1, g2, a11, a12, a22, a11 + np.einsum("ij,ij->i", r, d[2, 0]),
+                a12 + np.einsum("ij,ij->i", r, d[1, 1]), a22 + np.einsum("ij,ij->i", r, d[0, 2]))
             vv = v[active]
             pinned = ((vv <= v_lo) & (g2 > 0)) | ((vv >= v_hi) & (g2 < 0))
             step_u = np.where(pinned, -g1 / h11, step_u)
@@ -1266,17 +1250,17 @@ def _signed_area(points: np.ndarray) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
-def _periodic_knots(x: np.ndarray, k: int) -> np.ndarray:
-    """The knots of scipy's periodic interpolant through x (x[-1] = x[0] + period), odd k:
-    ``scipy.interpolate._bsplines._periodic_knots``."""
-    n = len(x)
-    dx = np.diff(x)
-    t = np.zeros(n + 2 * k)
-    t[k:-k] = x
-    for i in range(k):
-        t[k - i - 1] = t[k - i] - dx[-(i % (n - 1)) - 1]
-        t[-k + i] = t[-k + i - 1] + dx[i % (n - 1)]
-    return t
+def _newton_step(g1, g2, a11, a12, a22, h11, h12, h22):
+    """One (u, v) step towards the closest point: Newton where the Hessian h of |S - q|^2 / 2 is
+    positive definite, Gauss-Newton (the first fundamental form a) elsewhere. Returns the step and
+    the matrix used (h11, h12, h22) for the callers' pinned and clipped variants."""
+    newton = (h11 > 0) & (h11 * h22 - h12 * h12 > 0)
+    h11 = np.where(newton, h11, a11)
+    h12 = np.where(newton, h12, a12)
+    h22 = np.where(newton, h22, a22)
+    det = h11 * h22 - h12 * h12
+    det = np.where(det > 0, det, 1.0)
+    return -(h22 * g1 - h12 * g2) / det, -(h11 * g2 - h12 * g1) / det, h11, h12, h22
 
 
 def _interp_periodic(x: np.ndarray, y: np.ndarray, k: int = DEGREE) -> BSpline:

@@ -31,7 +31,8 @@ def add_parser(subparsers) -> None:
 
 def demo_case(preset: str):
     """The embedded default: blade, section count, and the defect (about l/l0 = 3.5, paper sec. 7)."""
-    from bladerepair.synth import Defect, preset as make_blade
+    from bladerepair.synth import Defect
+    from bladerepair.synth import preset as make_blade
 
     blade = make_blade(preset)
     n_sections = 12
