@@ -38,8 +38,8 @@ def test_trend_corrects_a_smooth_offset_of_the_prior():
     truth = _ellipse(offset=lambda t: 0.02 * np.cos(t - 0.3))
     q, gaps = _measured(truth, noise=1e-4)
     feet = bspline.project_points(prior, q).u
-    assert _offset_trend(prior, q, feet, *gaps[0]) is not None
-    fill = _prior_fill(prior, q, gaps)
+    assert _offset_trend(prior, q, feet, *gaps[0])[0] is not None
+    fill = np.vstack(_prior_fill(prior, q, gaps)[0])
     assert np.abs(_distance(truth, fill)).max() < 1e-3
     assert np.abs(_distance(truth, prior(bspline.project_points(prior, fill).u))).max() > 0.01
 
@@ -50,7 +50,7 @@ def test_noise_alone_keeps_the_bare_prior():
     kept = 0
     for seed in range(20):
         q, gaps = _measured(prior, noise=1e-3, seed=seed)
-        kept += _offset_trend(prior, q, bspline.project_points(prior, q).u, *gaps[0]) is None
+        kept += _offset_trend(prior, q, bspline.project_points(prior, q).u, *gaps[0])[0] is None
     assert kept >= 14
 
 
@@ -62,7 +62,7 @@ def test_fill_follows_a_small_edge_radius():
     keep = (u > 0.06) & (u < 0.94)
     q = prior(u[keep])
     gaps = [(len(q) - 1, 0)]
-    fill = _prior_fill(prior, q, gaps)
+    fill = np.vstack(_prior_fill(prior, q, gaps)[0])
     assert np.abs(_distance(prior, fill)).max() < 1e-9
     u = bspline.project_points(prior, np.vstack([q[-1:], fill, q[:1]])).u
     d1 = prior(u, 1)

@@ -259,6 +259,32 @@ def test_a_killed_run_leaves_a_staging_folder_that_the_next_run_removes(measured
     assert (out / "sections.csv").read_bytes() != before["sections.csv"]
 
 
+def test_a_run_killed_mid_commit_is_finished_by_the_next_one(measured, tmp_path):
+    """SIGKILL between two renames of the commit leaves a mix; the commit's journal lets the next
+    run in the folder finish it before anything else: the killed run's whole set."""
+    out = tmp_path / "out"
+    before = previous_outputs(out)
+    run = Run(measured, out, "commit")  # paused after the first rename
+    run.wait_for_pause("commit")
+    run.proc.send_signal(signal.SIGKILL)
+    code, _ = run.finish()
+    assert code == -signal.SIGKILL
+    mixed = snapshot(out)
+    assert mixed["points.csv"] != before["points.csv"]
+    assert mixed["sections.csv"] == before["sections.csv"]
+    with atomic.staged_outputs(out, announce=False):
+        pass  # a run that writes nothing: it only finds the killed commit
+    after = snapshot(out)
+    assert sorted(after) == ["notes.txt", "points.csv", "report.html", "sections.csv",
+                             "sections.json", "summary.json"]
+    assert after["notes.txt"] == before["notes.txt"]
+    assert after["points.csv"] == mixed["points.csv"]
+    for name in ("report.html", "sections.csv", "sections.json", "summary.json"):
+        assert after[name] != before[name]
+    assert len(after["sections.csv"].splitlines()) == 1 + SECTIONS * SAMPLES
+    assert after["report.html"].rstrip().endswith(b"</html>")
+
+
 # --- exceptions mid-way, in-process ------------------------------------------------------------
 
 

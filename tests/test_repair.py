@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from bladerepair import bspline
 from bladerepair.cli.main import main
 from bladerepair.io.measurement import read_measurements
 from bladerepair.repair import detect_defective, repair_blade
@@ -61,6 +62,63 @@ def test_two_way_repair_reports_an_uncertainty(repaired):
     for rep in repaired.repaired:
         assert rep.uncertainty is not None and 0 <= rep.uncertainty < 0.1
         assert rep.registration_rms is not None and rep.iterations is not None
+
+
+def test_band_between_intact_sections_is_filled_from_the_height_prior(damaged, repaired):
+    """Default: the gaps are filled from the 2 + 2 intact sections' height trend; no deformation
+    runs, and the prior's distance from the sound stretch is the registration RMS."""
+    for rep in repaired.repaired:
+        assert rep.method == "height prior" and rep.iterations == 0
+        assert rep.references == (1, 2, 6, 7)
+        assert 0 < rep.registration_rms < 0.01  # the prior is within a few µm of the points
+
+
+def test_uncertainty_of_the_fill_is_the_size_of_its_error(damaged, repaired):
+    """The hold-out miss next to the gap ends is within 5x of the fill's true error in the gap:
+    an estimate, not a bound, and not the 23-1230 µm of the chains' disagreement."""
+    _, blade, defect = damaged
+    s = np.arange(8000) / 8000
+    for rep in repaired.repaired:
+        exact = blade.section(rep.height)
+        gap = exact.point2d(s[defect.mask(exact, s)])
+        error = bspline.project_points(rep.section.curve, gap).distance.max()
+        assert error / 5 < rep.uncertainty < 5 * error
+
+
+@pytest.mark.parametrize("prior", ["loft", "chains"])
+def test_one_way_and_chains_still_deform(damaged, prior):
+    """``two_way=False`` or ``prior="chains"``: the paper's register-and-deform chains. One way
+    carries the lower neighbour's shape up the band (measured 32 µm at its third section, against
+    6 µm both ways)."""
+    files, blade, _ = damaged
+    m = read_measurements(files.measurement_path)
+    result = repair_blade(m, prior=prior, two_way=prior == "chains")
+    for rep in result.repaired:
+        assert rep.method == "deformed" and rep.iterations > 0
+        assert rep.references == ((2,) if prior == "loft" else (2, 6))
+        assert rep.max_residual < 1e-4
+        limit = PAPER_LIMIT if prior == "chains" else 2 * PAPER_LIMIT
+        assert np.abs(_deviation(blade, rep)).max() < limit
+
+
+def test_defect_over_half_a_side_is_filled_between_intact_sections(tmp_path):
+    """l / l0 = 2 on the compressor: the chains' deformation cannot span it (FitError, exit 1,
+    until the fill stopped depending on them); the height prior fills the gap within the paper's
+    figure (measured 3.3-5.9 µm; the whole section is 44-54 µm off, at its edges, as are the
+    intact sections: the density rule gives few points at l / l0 = 2)."""
+    blade = preset("compressor")
+    heights = blade.heights(7)
+    width = blade.section(float(heights[3])).part_length("pressure") / 2.0
+    defect = Defect("pressure", center=0.5, width=width, sections=(3, 5))
+    files = simulate_to_files(tmp_path / "m.csv", blade=blade, n_sections=7, defect=defect,
+                              points_per_part="density", seed=1)
+    result = repair_blade(read_measurements(files.measurement_path))
+    s = np.arange(8000) / 8000
+    for rep in result.repaired:
+        assert rep.method == "height prior"
+        exact = blade.section(rep.height)
+        gap = exact.point2d(s[defect.mask(exact, s)])
+        assert bspline.project_points(rep.section.curve, gap).distance.max() < PAPER_LIMIT
 
 
 def test_defective_sections_are_detected_without_status(damaged):

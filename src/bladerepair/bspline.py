@@ -972,7 +972,6 @@ def arc_length(spline: BSpline, a: float | None = None, b: float | None = None) 
 
 def arc_length_table(spline: BSpline, per_span: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Parameters and cumulative arc length at ``per_span`` points a span (for inversion)."""
-    knots, lengths = _span_lengths(spline)
     # Sub-span lengths by Gauss-Legendre on each sub-interval.
     u = _dense_parameters(spline, per_span)
     half = np.diff(u) / 2

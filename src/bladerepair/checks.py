@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from bladerepair.errors import BladeRepairError, InputError
 from bladerepair.io.measurement import InputWarning
 from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
-from bladerepair.section import find_gaps, order_points
+from bladerepair.section import _as_points2, _order, find_gaps
 
 __all__ = [
     "INCH_CHORD",
@@ -194,12 +194,14 @@ def _local_spacing(ordered: np.ndarray, i: int, j: int, n: int = 4) -> float:
 
 
 def _ordered(measurement, s: int):
+    """(points in the section plane, their order, the ordered points' camber coordinates), or
+    Nones where they cannot be ordered."""
     uv = measurement.frame.to_plane(measurement.points[s])[0]
     try:
-        order = order_points(uv)
+        order, _, t = _order(_as_points2(uv, "points2"))
     except BladeRepairError:
-        return None, None  # the repair says why, naming the section
-    return uv, order
+        return None, None, None  # the repair says why, naming the section
+    return uv, order, t
 
 
 def _one_sided(measurement, s: int) -> bool:
@@ -214,11 +216,11 @@ def _one_sided(measurement, s: int) -> bool:
 def _check_defective(measurement, s: int) -> None:
     """Refuse a defective section that has no usable feature, or, repaired from one side only,
     whose gap the deformation cannot span."""
-    from bladerepair.features import point_features
+    from bladerepair.features import _point_features
 
     label = _label(measurement)
     sid = int(measurement.section_ids[s])
-    uv, order = _ordered(measurement, s)
+    uv, order, t = _ordered(measurement, s)
     if order is None:
         return
     ordered = uv[order]
@@ -237,7 +239,7 @@ def _check_defective(measurement, s: int) -> None:
                 f"'bladerepair plan --defect-width {chord:.1f}'")
     try:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
-            features = point_features(ordered, gaps)
+            features = _point_features(ordered, gaps, t)
     except (BladeRepairError, ValueError, np.linalg.LinAlgError):
         return  # the repair reads the features itself and says what is wrong
     has_ends = features.le_center is not None and features.te_center is not None
@@ -400,7 +402,8 @@ def check_result(result, measurement) -> None:
                 "out of place (a gross outlier, or a point of another section); check those lines "
                 "and measure them again")
         d = rep.density
-        one_sided = rep.uncertainty is None  # repaired from one side: the deformation alone
+        # repaired by one chain (from one side): the deformation alone spans the gap
+        one_sided = rep.method == "deformed" and len(rep.references) == 1
         if rep.status == "repaired" and one_sided and d is not None and rep.density_points:
             m = int(rep.density_points)
             if m > 1:

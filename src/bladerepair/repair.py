@@ -35,6 +35,7 @@ from bladerepair.section import (
     Frame,
     Section,
     _as_points2,
+    _camber_coordinates,
     _fit_ordered,
     _order,
     find_gaps,
@@ -45,6 +46,8 @@ from bladerepair.tolerances import Tolerances
 __all__ = ["RepairResult", "SectionRepair", "detect_defective", "repair_blade"]
 
 INTACT, DEFECTIVE, REPAIRED = "intact", "defective", "repaired"
+#: How a section's final curve was made (:attr:`SectionRepair.method`).
+INTERPOLATED, FILLED, DEFORMED = "interpolated", "height prior", "deformed"
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,15 +67,20 @@ class SectionRepair:
     measured : (m, 2) float
         The measured points, ordered along the section, in the blade frame's plane coordinates.
     reference_id : int or None
-        The section this one was deformed from (the lower one for a two-way repair).
+        The section this one was deformed from (the lower one for a two-way repair); for a
+        section filled from the height prior, the intact section below it.
     registration_rms : float or None
-        RMS distance of the measured points from the registered reference (mm).
+        RMS distance of the measured points from the registered reference (mm); for a section
+        filled from the height prior, from the prior (in the blade frame, not moved).
     max_residual : float
         Largest distance of the final curve from the measured points (mm).
     iterations : int or None
-        Deformation iterations.
+        Deformation iterations (0 for a section filled from the height prior: none run).
     uncertainty : float or None
-        Largest distance between the upward and downward repairs (mm), where both exist.
+        Estimated error in the gap (mm). Height-prior fill: the largest miss of the fill's
+        predictor at the held-out measured points next to the gap ends (:func:`_offset_trend`);
+        chains: the largest distance between the upward and downward repairs. None for a band
+        repaired from one side.
     density : DensityBounds or None
         The point-density window of the part carrying the defect.
     density_points : int or None
@@ -81,6 +89,12 @@ class SectionRepair:
         Name of the part carrying the defect (or the nearest one for an intact section).
     gaps : tuple of (float, float)
         Parameter intervals of the final curve that carry no measured point (the repaired stretch).
+    method : str
+        How the final curve was made: ``"interpolated"`` (intact), ``"height prior"`` (gaps
+        filled from the intact sections' height trend) or ``"deformed"`` (a reference registered
+        and deformed through the measured points, the paper's method).
+    references : tuple of int
+        Ids of the sections the repair came from (the prior's sections, or the chains' starts).
     """
 
     section_id: int
@@ -97,6 +111,8 @@ class SectionRepair:
     density_points: int | None = None
     defect_part: str | None = None
     gaps: tuple = ()
+    method: str = "interpolated"
+    references: tuple = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -332,7 +348,8 @@ def _arc_table(curve, lo: float, hi: float, n: int = 8001):
 
 def _offset_trend(prior, points, feet, i: int, j: int):
     """The measured points' normal offsets from ``prior`` carried across the gap between points
-    ``i`` and ``j``, as a function of the prior's parameter; None where the prior is kept as is.
+    ``i`` and ``j``: (a function of the prior's parameter, or None where the prior is kept as is;
+    the largest hold-out miss of the predictor chosen (mm), or None where too few points).
 
     The prior (the intact sections' height trend) is off the true section by a field that is
     smooth along the curve, and the sound stretch either side of the gap samples it. A cubic in
@@ -345,36 +362,41 @@ def _offset_trend(prior, points, feet, i: int, j: int):
     brought its largest gap error from 4.5 / 10.9 to 3.3 / 3.6 µm (pressure / suction); on the
     compressor and turbine, where the prior is within 3-4 µm, the holdout kept the prior in
     all but one of 36 sections. Always using the cubic was worse there (3.5 -> 5.3 µm); a
-    straight line between the gap ends, worse on four presets of six.
+    straight line between the gap ends, worse on four presets of six. The hold-out miss of the
+    chosen predictor is the fill's error estimate (:attr:`SectionRepair.uncertainty`).
     """
     k, hold, m = TREND_POINTS, TREND_HOLDOUT, len(points)
     side = k + hold + 1
     if m < 2 * side + 2:
-        return None
+        return None, None
     span = (j - i) % m  # 1 for a gap between neighbours in the closed order
     idx = np.arange(i - side + 1, i + span + side) % m
     idx = np.r_[idx[:side], idx[-side:]]
     start = feet[idx[0]]
     u = start + (feet[idx] - start) % 1.0
     if np.any(np.diff(u) <= 0):
-        return None
-    grid, cum = _arc_table(prior, start, u[-1])
+        return None, None
+    grid, cum = _arc_table(prior, start, u[-1], 2001)
     t = np.interp(u, grid, cum)
     off = np.einsum("ij,ij->i", points[idx] - prior(np.mod(u, 1.0)), _unit_normals(prior, u))
     near = np.r_[side - hold:side + hold]  # the held-out points, next to the gap ends
     far = np.r_[:side - hold, side + hold:2 * side]
     cubic = np.polynomial.Polynomial.fit(t[far], off[far], 3)
-    if np.mean((cubic(t[near]) - off[near]) ** 2) >= np.mean(off[near] ** 2):
-        return None
+    miss = cubic(t[near]) - off[near]
+    if np.mean(miss**2) >= np.mean(off[near] ** 2):
+        return None, float(np.abs(off[near]).max())
     used = np.r_[hold:2 * side - hold]  # the points nearest the gap, held-out ones included
     trend = np.polynomial.Polynomial.fit(t[used], off[used], 3)
-    return lambda uu: trend(np.interp(start + (uu - start) % 1.0, grid, cum))
+    return (lambda uu: trend(np.interp(start + (uu - start) % 1.0, grid, cum)),
+            float(np.abs(miss).max()))
 
 
 def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DENSITY,
-                neighbours: int = 4) -> np.ndarray:
+                neighbours: int = 4):
     """Points of ``prior`` in each gap of the ordered measured ``points``, corrected by the
-    measured points' offset trend (:func:`_offset_trend`).
+    measured points' offset trend (:func:`_offset_trend`): (one (n_g, 2) array per gap, in order
+    along it; the largest hold-out miss of the fill's predictor over the gaps (mm), None if no
+    gap could be tested).
 
     Spacing: ``density`` fill points per measured spacing next to the gap (the median of the
     ``neighbours`` spacings on each side), and at most :data:`FILL_ANGLE` of tangent turning
@@ -387,7 +409,7 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
     """
     m = len(points)
     feet = bspline.project_points(prior, points).u
-    out = []
+    out, misses = [], []
     for i, j in gaps:
         before = points[np.arange(i - neighbours, i + 1) % m]
         after = points[np.arange(j, j + neighbours + 1) % m]
@@ -403,36 +425,83 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
         count = max(2, int(np.ceil(cum[-1])))
         u = np.mod(np.interp(cum[-1] * np.arange(1, count) / count, cum, grid), 1.0)
         fill = prior(u)
-        trend = _offset_trend(prior, points, feet, i, j)
+        trend, miss = _offset_trend(prior, points, feet, i, j)
         if trend is not None:
             fill = fill + trend(u)[:, None] * _unit_normals(prior, u)
         out.append(fill)
-    return np.vstack(out) if out else np.zeros((0, 2))
+        if miss is not None:
+            misses.append(miss)
+    return out, (max(misses) if misses else None)
 
 
-def _loft_fill(prior, points, gaps, height, *, exponent, tol, leading_edge_near):
-    """A section interpolated through its measured points and the height prior's points in its
-    gaps (``prior="loft"`` of :func:`repair_blade`); None if the fit fails."""
+def _loft_fill(prior, points, camber, spine, gaps, height, *, exponent, tol, leading_edge_near):
+    """A section interpolated through its ordered measured points and the height prior's points
+    in its gaps (``prior="loft"`` of :func:`repair_blade`): (Section, RMS distance of the
+    measured points from the prior (mm), the fill's hold-out miss (mm) or None); None if the fit
+    fails. ``camber``, ``spine``: the points' camber coordinates and the rough camber line of
+    their ordering (``section._order``); the fill goes into the gaps in its own order and gets
+    coordinates along the same line, so the points are not ordered again."""
     if prior is None or not gaps:
         return None
     try:
-        fill = _prior_fill(prior(height), points, gaps)
-        return fit_section(np.vstack([points, fill]), height=height, exponent=exponent, tol=tol,
-                           leading_edge_near=leading_edge_near)
+        curve = prior(height)
+        fills, miss = _prior_fill(curve, points, gaps)
+        rms = float(np.sqrt(np.mean(bspline.project_points(curve, points).distance ** 2)))
+        after = [i % len(points) + 1 for i, _ in gaps]  # each gap's fill follows its point i
+        cut = np.argsort(after, kind="stable")
+        pieces, t_pieces, start = [], [], 0
+        for g in cut:
+            pieces += [points[start:after[g]], fills[g]]
+            t_pieces += [camber[start:after[g]], _camber_coordinates(fills[g], spine)[0]]
+            start = after[g]
+        merged = np.vstack(pieces + [points[start:]])
+        t = np.concatenate(t_pieces + [camber[start:]])
+        section = _fit_ordered(merged, t, height=height, exponent=exponent, tol=tol,
+                               leading_edge_near=leading_edge_near)
     except (BladeRepairError, np.linalg.LinAlgError, ValueError):
         return None
+    return section, rms, miss
 
 
-def _band_prior(sections, defective, below, above):
-    """The :class:`_HeightPrior` of the intact sections nearest a band (up to
-    :data:`PRIOR_SECTIONS_PER_SIDE` each side), or None."""
+def _prior_sections(defective, below: int, above: int) -> list[int]:
+    """Indices of the intact sections nearest a band, up to :data:`PRIOR_SECTIONS_PER_SIDE` each
+    side: the sections of its height prior."""
     intact = np.flatnonzero(~np.asarray(defective))
     lower = [int(c) for c in intact[intact <= below]][-PRIOR_SECTIONS_PER_SIDE:]
     upper = [int(c) for c in intact[intact >= above]][:PRIOR_SECTIONS_PER_SIDE]
+    return lower + upper
+
+
+def _band_prior(sections, defective, below, above):
+    """The :class:`_HeightPrior` of a band's :func:`_prior_sections`, or None."""
     try:
-        return _HeightPrior([sections[c] for c in lower + upper])
+        return _HeightPrior([sections[c] for c in _prior_sections(defective, below, above)])
     except (BladeRepairError, np.linalg.LinAlgError, ValueError):
         return None
+
+
+def _from_chains(chains, k: int, b: int, ordered, heights, below, above, ids, *, mode, tol):
+    """The result for the ``k``-th section (index ``b``) of a band from its chains: the one chain
+    of a one-sided band, or the two blended by height and deformed through the measured points
+    (``prior="chains"``, or where the height prior's fill failed). The chains' disagreement is
+    the uncertainty."""
+    up = chains["up"][k] if "up" in chains else None
+    down = chains["down"][k] if "down" in chains else None
+    section, reg, result = up or down
+    ref_id = ids[below] if up is not None else ids[above]
+    uncertainty = None
+    if up is not None and down is not None:
+        a, b_ = up[0].curve, down[0].curve
+        w = float((heights[b] - heights[below]) / (heights[above] - heights[below]))
+        uncertainty = float(bspline.project_points(
+            b_, a(np.linspace(0, 1, 2000, endpoint=False))).distance.max())
+        blended = bspline.with_control_points(
+            a, (1 - w) * bspline.control_points(a) + w * _refit_to_knots(a, b_))
+        result = deform(blended, ordered[b], mode=mode, tol=tol)
+        section = up[0].with_curve(result.curve, points=ordered[b])
+    return dict(section=section, rms=float(reg.rms), iterations=int(result.iterations),
+                ref_id=ref_id, uncertainty=uncertainty, method=DEFORMED,
+                references=(ref_id,) if down is None or up is None else (ids[below], ids[above]))
 
 
 def _consistent_leading_edges(sections, ordered, heights, *, exponent, tol) -> None:
@@ -468,7 +537,7 @@ def repair_blade(
     mode: DeformMode | str = DEFAULT_MODE,
     two_way: bool = True,
     exponent: float = 0.5,
-    tol: Tolerances = Tolerances(),
+    tol: Tolerances | None = None,
     progress=None,
     prior: str = "loft",
 ) -> RepairResult:
@@ -484,7 +553,8 @@ def repair_blade(
         Repair a band bounded by intact sections on both sides from both ends and blend by height.
     exponent : float
         Parameterisation exponent of the section interpolation (0.5 centripetal).
-    tol : Tolerances
+    tol : Tolerances, optional
+        Default ``Tolerances()``.
     progress : callable, optional
         Called with the number of sections done after each section (for a progress bar).
     prior : {"loft", "chains"}
@@ -505,6 +575,7 @@ def repair_blade(
         Every section defective, or a defective section that cannot be registered.
     """
     mode = DeformMode(mode)
+    tol = Tolerances() if tol is None else tol
     if prior not in ("loft", "chains"):
         raise InputError(f"prior must be 'loft' or 'chains', got {prior!r}")
     timings: dict[str, float] = {}
@@ -516,17 +587,18 @@ def repair_blade(
 
     t0 = time.perf_counter()
     planar = [frame.to_plane(p)[0] for p in measurement.points]
-    ordered, gaps, camber = [], [], []
+    ordered, gaps, camber, spines = [], [], [], []
     for sid, uv in zip(ids, planar, strict=True):
         try:
             # order_points, keeping the camber coordinates for the fits (no second ordering)
-            order, _, t = _order(_as_points2(uv, "points2"))
+            order, spine, t = _order(_as_points2(uv, "points2"))
         except Exception as exc:  # ordering failures are the input's fault: name the section
             raise InputError(f"{label}: section {sid}: cannot order its points round the "
                              f"section ({exc})") from exc
         pts = uv[order]
         ordered.append(pts)
         camber.append(t)
+        spines.append(spine)
         gaps.append(tuple(find_gaps(pts)))
     timings["order"] = time.perf_counter() - t0
 
@@ -558,11 +630,12 @@ def repair_blade(
         k = intact_ids[np.argmin(np.abs(intact_ids - i))]
         return sections[k].curve(0.0)
 
-    features = [None if not defective[i] else
-                _point_features(ordered[i], gaps[i], camber[i], leading_edge_near=nearest_nose(i))
-                for i in range(n)]
+    def band_features(band):
+        return [_point_features(ordered[b], gaps[b], camber[b], leading_edge_near=nearest_nose(b))
+                for b in band]
+
     results: dict[int, dict] = {}
-    t_reg = t_def = 0.0
+    t_reg = t_fill = 0.0
     done = 0
     i = 0
     while i < n:
@@ -575,64 +648,49 @@ def repair_blade(
         band = list(range(i, j + 1))
         below = i - 1 if i > 0 else None
         above = j + 1 if j + 1 < n else None
-        chains = {}
-        t1 = time.perf_counter()
-        try:
-            if below is not None:
-                chains["up"] = _chain(sections[below], [ordered[b] for b in band],
-                                      [features[b] for b in band], mode=mode, tol=tol)
-            if above is not None and (two_way or below is None):
-                down = _chain(sections[above], [ordered[b] for b in band[::-1]],
-                              [features[b] for b in band[::-1]], mode=mode, tol=tol)
-                chains["down"] = down[::-1]
-        except RegistrationError as exc:
-            raise InputError(f"{label}: band of sections {ids[i]}-{ids[j]}: {exc}") from exc
-        t_reg += time.perf_counter() - t1
-        height_prior = None
-        if prior == "loft" and "up" in chains and "down" in chains:
+        filled = {}
+        if prior == "loft" and two_way and below is not None and above is not None:
+            # Between intact sections the height prior fills the gaps; the chains are only
+            # needed where that fails.
             t1 = time.perf_counter()
             height_prior = _band_prior(sections, defective, below, above)
-            t_def += time.perf_counter() - t1
+            for b in band:
+                filled[b] = _loft_fill(height_prior, ordered[b], camber[b], spines[b], gaps[b],
+                                       float(measurement.heights[b]), exponent=exponent, tol=tol,
+                                       leading_edge_near=nearest_nose(b))
+            t_fill += time.perf_counter() - t1
+        chains = {}
+        if any(filled.get(b) is None for b in band):
+            t1 = time.perf_counter()
+            feats = band_features(band)
+            try:
+                if below is not None:
+                    chains["up"] = _chain(sections[below], [ordered[b] for b in band], feats,
+                                          mode=mode, tol=tol)
+                if above is not None and (two_way or below is None):
+                    down = _chain(sections[above], [ordered[b] for b in band[::-1]],
+                                  feats[::-1], mode=mode, tol=tol)
+                    chains["down"] = down[::-1]
+            except RegistrationError as exc:
+                raise InputError(f"{label}: band of sections {ids[i]}-{ids[j]}: {exc}") from exc
+            t_reg += time.perf_counter() - t1
         for k, b in enumerate(band):
-            up = chains.get("up", [None] * len(band))[k]
-            down = chains.get("down", [None] * len(band))[k]
-            first = up or down
-            uncertainty = None
-            section, reg, result = first
-            ref_id = ids[below] if up is not None else ids[above]
-            filled = None
-            if up is not None and down is not None and prior == "loft":
-                t2 = time.perf_counter()
-                filled = _loft_fill(height_prior, ordered[b], gaps[b],
-                                    float(measurement.heights[b]), exponent=exponent, tol=tol,
-                                    leading_edge_near=up[0].curve(0.0))
-                t_def += time.perf_counter() - t2
-            if filled is not None:
-                section = filled
-                uncertainty = float(bspline.project_points(
-                    down[0].curve, up[0].curve(np.linspace(0, 1, 2000, endpoint=False))
-                ).distance.max())
-            elif up is not None and down is not None:
-                a, b_ = up[0].curve, down[0].curve
-                h, h_lo, h_hi = (measurement.heights[b], measurement.heights[below],
-                                 measurement.heights[above])
-                w = float((h - h_lo) / (h_hi - h_lo))
-                c_b = _refit_to_knots(a, b_)
-                uncertainty = float(bspline.project_points(
-                    b_, a(np.linspace(0, 1, 2000, endpoint=False))).distance.max())
-                blended = bspline.with_control_points(
-                    a, (1 - w) * bspline.control_points(a) + w * c_b)
-                t2 = time.perf_counter()
-                result = deform(blended, ordered[b], mode=mode, tol=tol)
-                t_def += time.perf_counter() - t2
-                section = up[0].with_curve(result.curve, points=ordered[b])
-            results[b] = dict(section=section, reg=reg, result=result, ref_id=ref_id,
-                              uncertainty=uncertainty)
+            if filled.get(b) is not None:
+                section, rms, miss = filled[b]
+                results[b] = dict(section=section, rms=rms, iterations=0, ref_id=ids[below],
+                                  uncertainty=miss, method=FILLED, references=tuple(
+                                      ids[c] for c in _prior_sections(defective, below, above)))
+            else:
+                t1 = time.perf_counter()
+                results[b] = _from_chains(chains, k, b, ordered, measurement.heights, below,
+                                          above, ids, mode=mode, tol=tol)
+                t_reg += time.perf_counter() - t1
             done += 1
             if progress is not None:
                 progress(done)
         i = j + 1
-    timings["register+deform"] = t_reg + t_def
+    timings["register+deform"] = t_reg
+    timings["fill"] = t_fill
 
     # Density check (paper section 4) against the widest gap of the blade's defect.
     t0 = time.perf_counter()
@@ -671,10 +729,12 @@ def repair_blade(
             section_id=ids[idx], status=status, height=float(measurement.heights[idx]),
             section=sec, measured=ordered[idx],
             reference_id=None if r is None else r["ref_id"],
-            registration_rms=None if r is None else float(r["reg"].rms),
+            registration_rms=None if r is None else r["rms"],
             max_residual=residual,
-            iterations=None if r is None else int(r["result"].iterations),
+            iterations=None if r is None else r["iterations"],
             uncertainty=None if r is None else r["uncertainty"],
+            method=INTERPOLATED if r is None else r["method"],
+            references=() if r is None else r["references"],
             density=density, density_points=m, defect_part=part_name,
             gaps=_gap_intervals(sec.curve, ordered[idx], gaps[idx]) if status == REPAIRED else (),
         ))

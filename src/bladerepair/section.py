@@ -521,9 +521,32 @@ def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
     return [(int(x), int(y)) for x, y in zip(i[cross], j[cross], strict=True)]
 
 
+#: Orderings of recent point sets, by content (read-only arrays): the outlier check, the input
+#: checks and the repair each order the same sections (the same arrays from ``Frame.to_plane``),
+#: and ordering is a third of a repair's time.
+_ORDER_CACHE: dict = {}
+_ORDER_CACHE_SIZE = 512
+
+
 def _order(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(index, spine, t): the counter-clockwise order, the rough camber line, and each ordered
-    point's arc-length coordinate along it (extended past its ends)."""
+    point's arc-length coordinate along it (extended past its ends). Read-only arrays, cached by
+    the points' values."""
+    key = (p.shape, p.dtype.str, p.tobytes())
+    hit = _ORDER_CACHE.get(key)
+    if hit is not None:
+        return hit
+    result = _order_points(p)
+    for a in result:
+        a.flags.writeable = False
+    if len(_ORDER_CACHE) >= _ORDER_CACHE_SIZE:
+        _ORDER_CACHE.pop(next(iter(_ORDER_CACHE)), None)
+    _ORDER_CACHE[key] = result
+    return result
+
+
+def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_order` without the cache."""
     m = len(p)
     if m < 4:
         raise InputError(f"a closed section needs at least 4 points, got {m}")
@@ -604,7 +627,7 @@ def order_points(points2) -> np.ndarray:
     >>> len(index), len(set(index.tolist()))
     (40, 40)
     """
-    return _order(_as_points2(points2, "points2"))[0]
+    return _order(_as_points2(points2, "points2"))[0].copy()
 
 
 def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, int]]:
@@ -745,13 +768,18 @@ def _kasa(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Algebraic circle (Kasa): (origin, centre relative to it, radius); FitError if collinear."""
     mean = p.sum(axis=0) / len(p)
     q = p - mean  # centred: the normal equations stay well conditioned far from the origin
-    a = np.empty((len(q), 3))
-    np.multiply(q, 2.0, out=a[:, :2])
-    a[:, 2] = 1.0
-    sol, _, rank, _ = np.linalg.lstsq(a, np.einsum("ij,ij->i", q, q), rcond=None)
-    if rank < 3 or sol[2] + sol[:2] @ sol[:2] <= 0:
+    # Least squares of |q|^2 = 2 q.c + s: centred, the normal equations split into the 2 x 2
+    # scatter system for c and s = mean |q|^2 (Cramer's rule, in floats: this runs per edge-growth
+    # step, and LAPACK's call overhead was most of its cost).
+    r2 = np.einsum("ij,ij->i", q, q)
+    (sxx, sxy), (_, syy) = (q.T @ q).tolist()
+    bx, by = (0.5 * (r2 @ q)).tolist()
+    det = sxx * syy - sxy * sxy
+    if not det > 1e-12 * (sxx + syy) ** 2:  # (nearly) collinear: the scatter has rank 1
         raise FitError("cannot fit a circle: the points are collinear")
-    return mean, sol[:2], float(np.sqrt(sol[2] + sol[:2] @ sol[:2]))
+    c = np.array([(bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det])
+    rr = float(r2.mean()) + float(c @ c)
+    return mean, c, float(np.sqrt(rr))
 
 
 @dataclass(frozen=True, slots=True)

@@ -236,8 +236,31 @@ def atomic_write_json(
     TypeError
         If ``obj`` holds something JSON cannot represent (a NumPy array, say).
     """
-    text = json.dumps(obj, indent=indent, allow_nan=False, ensure_ascii=False) + "\n"
+    text = (json.dumps(obj, allow_nan=False, ensure_ascii=False) if indent is None
+            else _dumps_indented(obj, " " * indent, "")) + "\n"
     atomic_write_text(path, text, protected=protected)
+
+
+def _dumps_indented(obj: Any, step: str, at: str) -> str:
+    """``json.dumps(obj, indent=len(step))``, except that a list holding no dict is written on
+    one line: the same document, readable, and made by the C encoder (Python's indenting
+    encoder is pure Python: 0.16 s for the sections.json of a 40-section blade, now 0.02 s)."""
+    if isinstance(obj, dict) and obj:
+        inner = at + step
+        items = (f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_dumps_indented(v, step, inner)}"
+                 for k, v in obj.items())
+        return "{\n" + ",\n".join(items) + f"\n{at}}}"
+    if isinstance(obj, (list, tuple)) and obj and any(_holds_dict(v) for v in obj):
+        inner = at + step
+        return ("[\n" + ",\n".join(inner + _dumps_indented(v, step, inner) for v in obj)
+                + f"\n{at}]")
+    return json.dumps(obj, allow_nan=False, ensure_ascii=False)
+
+
+def _holds_dict(obj: Any) -> bool:
+    if isinstance(obj, dict):
+        return True
+    return isinstance(obj, (list, tuple)) and any(_holds_dict(v) for v in obj)
 
 
 def json_safe(obj: Any) -> Any:
@@ -275,8 +298,11 @@ def json_safe(obj: Any) -> Any:
         return int(obj)
     if isinstance(obj, np.ndarray):
         if obj.dtype.kind == "f":
+            finite = np.isfinite(obj)
+            if finite.all():
+                return obj.tolist()
             out = obj.astype(object)
-            out[~np.isfinite(obj)] = None
+            out[~finite] = None
             return out.tolist()
         if obj.dtype.kind in "biu":
             return obj.tolist()
@@ -311,6 +337,10 @@ STAGING_PREFIX = ".bladerepair-staging-"
 #: A staging folder left by a killed run (SIGKILL, a power cut) is removed by the next run in
 #: the same folder when its process is gone (same host), or when it is older than this (s).
 STAGING_MAX_AGE = 24 * 3600.0
+#: The commit's journal in the staging folder: what the commit renames and removes, written
+#: before the first rename, so that a run killed mid-commit (SIGKILL, power loss) is finished by
+#: the next run in the folder (:meth:`OutputSet._remove_leftovers`).
+JOURNAL = ".commit.json"
 
 #: The signals that stop a staged run cleanly (the default action of each ends the process).
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
@@ -403,7 +433,10 @@ class OutputSet:
     fails, the ones done are undone. When the block raises, or a signal arrives before the
     commit, the staging folder is removed and ``DIR`` keeps exactly what it held before (a
     folder the set created is removed again if empty). So ``DIR`` holds either all the previous
-    outputs or all the new ones.
+    outputs or all the new ones. A process killed outright (SIGKILL, a power cut) during the
+    commit's milliseconds leaves a mix, and the commit's journal (:data:`JOURNAL`, written before
+    the first rename): the next set entered in ``DIR`` first finishes that commit, so the mix
+    lasts only until then.
 
     Signals: in the main thread the set turns SIGINT, SIGTERM and SIGHUP into
     :class:`Interrupted` for the length of the block (signals that are ignored stay ignored).
@@ -642,7 +675,31 @@ class OutputSet:
             else:
                 dead = False
             if dead or age > STAGING_MAX_AGE:
+                if _lexists(path / JOURNAL):
+                    self._finish_commit(path)
                 shutil.rmtree(path, ignore_errors=True)
+
+    def _finish_commit(self, staging: Path) -> None:
+        """Roll forward the commit of a run killed in it: the renames its journal lists that did
+        not happen yet, then the removals; the folder then holds that run's whole set."""
+        try:
+            journal = json.loads((staging / JOURNAL).read_text(encoding="utf-8"))
+            rename, remove = list(journal["rename"]), list(journal["remove"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return  # a journal that cannot be read: the folder is left as it is
+        out = self.out_dir
+        for name in rename:
+            if _lexists(staging / name):
+                with contextlib.suppress(OSError):
+                    (staging / name).replace(out / name)
+        for name in remove:
+            with contextlib.suppress(OSError):
+                if _lexists(out / name):
+                    (out / name).unlink()
+        _fsync_folder(out)
+        if self.announce:
+            self._say(f"finished the outputs of a run killed while committing them in "
+                      f"{os.fspath(out)}: they are that run's complete set")
 
     def _has_previous(self) -> bool:
         names = set(self.names) | set(self.supersedes)
@@ -667,6 +724,7 @@ class OutputSet:
             stale.append(name)
         backup = staging / ".previous"
         backup.mkdir()
+        atomic_write_json(staging / JOURNAL, {"rename": names, "remove": stale}, indent=None)
         staged = set(names)
         done: list[tuple[str, bool]] = []
         try:
@@ -696,6 +754,8 @@ class OutputSet:
                         (backup / name).replace(target)
                     elif not had and name in staged:
                         target.unlink()
+            with contextlib.suppress(OSError):
+                (staging / JOURNAL).unlink()
             raise
         _fsync_folder(out)
         self.files = tuple(out / name for name in names)
