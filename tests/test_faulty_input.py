@@ -317,7 +317,8 @@ def test_compare_bad_design_is_refused_before_the_folder_is_read(tmp_path, capsy
 
 
 def test_compare_refuses_a_design_far_over_part_of_the_blade(tmp_path):
-    # the measurement file given as the design: close in the median, millimetres off elsewhere
+    # a design whose top section is 3 mm off: close in the median, millimetres off over a third
+    # of the blade (the measurement file itself, given as the design, now compares correctly)
     from bladerepair.compare import FAR_MEDIAN, compare_dir
     from bladerepair.pipeline import run_repair
     from bladerepair.surface import loft
@@ -326,9 +327,12 @@ def test_compare_refuses_a_design_far_over_part_of_the_blade(tmp_path):
     path = _write(tmp_path / "measured.csv", sim, status=False)
     run = run_repair(path, tmp_path / "out", surface=False, report=False)
     surface = loft([rep.section for rep in run.result.sections], run.result.frame)
-    with pytest.raises(InputError, match=r"measured\.csv: the design lies more than 1 mm .* over "
+    moved = sim.points.copy()
+    moved[sim.rows(int(sim.section_ids[-1])), 0] += 3.0
+    design = _write(tmp_path / "design.csv", sim, moved, status=False)
+    with pytest.raises(InputError, match=r"design\.csv: the design lies more than 1 mm .* over "
                                          r"more than 5 % of it"):
-        compare_dir(tmp_path / "out", path, surface=surface, n_u=64, n_rows=20, figures=False,
+        compare_dir(tmp_path / "out", design, surface=surface, n_u=64, n_rows=20, figures=False,
                     report=False)
     assert FAR_MEDIAN == 1.0
     assert not (tmp_path / "out" / "error.json").exists()

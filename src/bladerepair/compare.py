@@ -132,15 +132,59 @@ def _section_axis(points: list[np.ndarray]) -> np.ndarray:
 
 
 def _in_order(p3: np.ndarray, frame: Frame) -> np.ndarray:
-    """The points of one section in order round it: as given when consecutive points are
-    neighbours (steps within 8x their median), else ordered by ``section.order_points``."""
+    """The points of one section in order round it: as given when they already run round it
+    (:func:`_runs_round`), else ordered by ``section.order_points``."""
     p2 = frame.to_plane(p3)[0]
-    steps = np.linalg.norm(np.roll(p2, -1, axis=0) - p2, axis=1)
-    if steps.max() <= 8.0 * np.median(steps):
+    if _runs_round(p2):
         return p3
     from bladerepair.section import order_points
 
-    return p3[order_points(p2)]
+    index = order_points(p2)
+    return p3[index[_untangled(p2[index])]]
+
+
+def _untangled(p2: np.ndarray) -> np.ndarray:
+    """Order of the closed polygon p2 with swapped neighbours put back: (b, c) in a-b-c-e becomes
+    a-c-b-e wherever that is shorter. ``order_points`` leaves such pairs on dense sections where
+    a side curves strongly (2-16 pairs a section of 2000 points on the synthetic turbine's
+    suction side), and the interpolating curve zigzags through them (0.15 mm off)."""
+    index = np.arange(len(p2))
+    for _ in range(len(p2)):
+        q = p2[index]
+        a, b, c, e = (np.roll(q, -k, axis=0) for k in range(4))  # a = q[i], b = q[i + 1], ...
+        gain = (np.linalg.norm(a - b, axis=1) + np.linalg.norm(c - e, axis=1)
+                - np.linalg.norm(a - c, axis=1) - np.linalg.norm(b - e, axis=1))
+        scale = float(np.linalg.norm(a - b, axis=1).max())
+        swaps = []  # windows i..i+3 that share no swapped point (round the seam too)
+        for i in np.flatnonzero(gain > 1e-12 * scale):
+            if not swaps or (i - swaps[-1] >= 3 and swaps[0] + len(p2) - i >= 3):
+                swaps.append(int(i))
+        if not swaps:
+            return index
+        for i in swaps:
+            j, k = (i + 1) % len(p2), (i + 2) % len(p2)
+            index[j], index[k] = index[k], index[j]
+    return index
+
+
+def _runs_round(p2: np.ndarray) -> bool:
+    """Whether the closed polygon through the points in the given order is simple and about as
+    long as their convex hull's perimeter (a blade section's polygon is at most about 1.5x it).
+
+    Rows in any order make a polygon of chords across the section, many times longer and
+    crossing itself; step lengths alone do not tell (random chords are all alike, so their
+    largest is within a few times their median).
+    """
+    from scipy.spatial import ConvexHull
+
+    from bladerepair.section import _crossings
+
+    perimeter = float(np.linalg.norm(np.roll(p2, -1, axis=0) - p2, axis=1).sum())
+    try:
+        hull = ConvexHull(p2).area  # in 2D, ``area`` is the hull's perimeter
+    except Exception:  # all points on one line: let order_points say so
+        return False
+    return perimeter <= 3.0 * hull and not _crossings(p2)
 
 
 #: Points per section of the loft of dense design sections. Measured on the synthetic compressor
@@ -154,14 +198,16 @@ def loft_design_sections(section_ids, points3, frame: Frame | None = None, *,
                          path="design", n_u: int | None = DESIGN_N_U) -> DesignSurface:
     """Loft dense design sections ``section,x,y,z`` into a surface with ``v = height``.
 
-    The sections (ascending id = ascending height; points in order round each, or ordered here)
-    are lofted by :func:`bladerepair.evaluation.design_from_sections` in ``frame`` (the repaired
+    The sections (ascending id = ascending height; rows in any order: taken as given when they
+    run round the section, else ordered here) are lofted by
+    :func:`bladerepair.evaluation.design_from_sections` in ``frame`` (the repaired
     blade's frame when the design's section planes are normal to its axis, so that the design's
     v is the repaired blade's height). Its accuracy is measured here: ``fit`` is the largest
     distance of a design point from the loft's plane section at its height (reported in
     ``error.json``). Between sections the design is unknown to a sections file; the loft
     interpolates with a cubic in height (0.13-0.19 um from the exact synthetic compressor half way
-    between 7 sections 8.75 mm apart).
+    between 7 sections 8.75 mm apart). Sparse sections are as good as their curves: 40 points a
+    section of the compressor miss its thin edges by up to 0.62 mm, at the sections and between.
 
     Raises
     ------
@@ -451,8 +497,8 @@ def sample_deviation(outputs: RepairOutputs, design: DesignSurface, *, n_u: int 
     foot, signed, n_fallback = project_onto_design(dsurf, points, heights, frame)
     timings["project"] = time.perf_counter() - t0
     # Close in the median but far over part of the surface: a design that only partly matches
-    # (another blade, a sparse or mis-ordered sections file such as a measurement file given as
-    # the design) would otherwise give a map of its own errors.
+    # (another blade, or sections of which some are misplaced) would otherwise give a map of its
+    # own errors.
     far = float(np.percentile(np.abs(signed), 100.0 - FAR_SHARE))
     if not far <= FAR_MEDIAN:
         raise InputError(

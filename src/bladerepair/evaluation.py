@@ -203,19 +203,60 @@ def repaired_region(v, heights, repaired) -> np.ndarray:
     return mask
 
 
-def _farthest_parameter(curve) -> float:
-    """u of the point of a closed curve farthest from its vertices' centroid (an edge tip):
-    the nearest of 4096 samples, then Newton on d/du |p - c|^2 = 0."""
-    u = np.linspace(0.0, 1.0, 4096, endpoint=False)
-    centre = curve(u).mean(axis=0)
-    x = u[int(np.argmax(np.linalg.norm(curve(u) - centre, axis=1)))]
-    for _ in range(20):
-        r, d1, d2 = curve(x) - centre, curve(x, 1), curve(x, 2)
-        step = (r @ d1) / (d1 @ d1 + r @ d2)
-        x -= float(np.clip(step, -1 / 4096, 1 / 4096))
-        if abs(step) < 1e-14:
-            break
-    return float(np.mod(x, 1.0))
+def _edge_tips(curve, samples: int = 4096) -> tuple[float, float]:
+    """Parameters of the two edge tips of a closed section curve: the points farthest from its
+    samples' centroid, one on each edge (the global maximum, and the local maximum on the
+    other edge, found from the sample farthest from the first tip; both refined by Newton on
+    ``d/du |p - c|^2 = 0``)."""
+    u = np.linspace(0.0, 1.0, samples, endpoint=False)
+    p = curve(u)
+    centre = p.mean(axis=0)
+    first = int(np.argmax(np.linalg.norm(p - centre, axis=1)))
+    second = int(np.argmax(np.linalg.norm(p - p[first], axis=1)))
+    # the sample farthest from the first tip lies on the other edge, near its tip
+    tips = []
+    for x in (u[first], u[second]):
+        for _ in range(20):
+            r, d1, d2 = curve(x) - centre, curve(x, 1), curve(x, 2)
+            step = (r @ d1) / (d1 @ d1 + r @ d2)
+            x -= float(np.clip(step, -1 / samples, 1 / samples))
+            if abs(step) < 1e-14:
+                break
+        tips.append(float(np.mod(x, 1.0)))
+    return tips[0], tips[1]
+
+
+def _consistent_starts(curves) -> list[float]:
+    """The start of each section's curve for the loft: an edge tip, the *same* edge on every
+    section.
+
+    The tip farthest from the centroid alone is the leading edge on some sections and the
+    trailing edge on others when the two are about as far (a thin,
+    nearly symmetric compressor section; sparse points, whose curve bulges differently at each
+    edge): the loft then joins one section's leading edge to the next one's trailing edge and
+    turns half a turn in between (12 mm off on the synthetic compressor, 40 points a section).
+    Of the two tips of each section, the chain that moves least from section to section
+    (shortest total distance between consecutive starts, in the common plane) is taken.
+    """
+    tips = [_edge_tips(c) for c in curves]
+    points = [np.array([c(t) for t in pair]) for c, pair in zip(curves, tips, strict=True)]
+    # Viterbi over two states per section: cost[j] = shortest chain ending at tip j.
+    cost = np.zeros(2)
+    back = []
+    for i in range(1, len(curves)):
+        step = np.linalg.norm(points[i - 1][:, None, :] - points[i][None, :, :], axis=2)
+        total = cost[:, None] + step  # (previous tip, this tip)
+        back.append(np.argmin(total, axis=0))
+        cost = total.min(axis=0)
+    choice = [int(np.argmin(cost))]
+    for b in reversed(back):
+        choice.append(int(b[choice[-1]]))
+    choice = np.array(choice[::-1])
+    # Its complement (every section's other tip) is as consistent: take the one with the global
+    # farthest tip on most sections, which is the earlier rule's choice wherever that held.
+    if np.count_nonzero(choice) > len(choice) / 2:
+        choice = 1 - choice
+    return [tips[i][j] for i, j in enumerate(choice)]
 
 
 def design_from_sections(
@@ -227,10 +268,11 @@ def design_from_sections(
     Each section's points, in order round the curve, are interpolated by a closed quintic
     (:func:`bladerepair.bspline.interpolate_closed`, centripetal); the curves are then lofted by
     :func:`bladerepair.surface.loft_sections` without joins. Corresponding points need the same
-    start on every section, wherever the file's sections start: it is the point of each curve
-    farthest from its centroid (the tip of an edge, found by Newton; a vertex would do only to
-    the point spacing, and a start that slides 0.15 mm round a 0.2 mm edge radius shifts the
-    correspondence all round the section: 0.3 mm off between sections, measured).
+    start on every section, wherever the file's sections start: an edge tip, a point of the curve
+    farthest from its centroid (found by Newton; a vertex would do only to the point spacing, and
+    a start that slides 0.15 mm round a 0.2 mm edge radius shifts the correspondence all round
+    the section: 0.3 mm off between sections, measured), the same edge on every section
+    (:func:`_consistent_starts`).
 
     Accuracy against the exact design: at the sections it is that of the interpolation of the
     points (about 1e-4 mm with 400 points a section round a 0.1 mm edge radius); between them
@@ -274,7 +316,7 @@ def _design_loft(sections, frame=None, *, n_u=None, degree_v=3) -> _DesignLoft:
     from bladerepair.surface import _interp_periodic, _loft
 
     frame = Frame.from_axis((0.0, 0.0, 1.0)) if frame is None else frame
-    curves, heights, starts, points2, point_params = [], [], [], [], []
+    curves, heights, points2, point_params = [], [], [], []
     for i, pts in enumerate(sections):
         p = np.asarray(pts, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or len(p) < 7:
@@ -290,8 +332,8 @@ def _design_loft(sections, frame=None, *, n_u=None, degree_v=3) -> _DesignLoft:
         curves.append(curve)
         points2.append(uv)
         point_params.append(u)
-        starts.append(_farthest_parameter(curve))
         heights.append(float(np.mean(h)))
-    surface, params, u = _loft(curves, heights, frame, joins=None, starts=starts, n_u=n_u,
-                               degree_v=degree_v, exponent=1.0)
+    surface, params, u = _loft(curves, heights, frame, joins=None,
+                               starts=_consistent_starts(curves), n_u=n_u, degree_v=degree_v,
+                               exponent=1.0)
     return _DesignLoft(surface, curves, points2, point_params, np.array(heights), params, u)

@@ -3,12 +3,15 @@ section 5)."""
 
 from __future__ import annotations
 
-import argparse
-import math
 import sys
 from pathlib import Path
 
-from bladerepair.deformation import DEFAULT_MODE, DeformMode
+from bladerepair.cli.options import (
+    HelpFormatter,
+    add_repair_options,
+    check_positive_length,
+    repair_options,
+)
 from bladerepair.errors import InputError
 
 _EXAMPLE = """\
@@ -31,7 +34,7 @@ def add_parser(subparsers) -> None:
         "and write OUT/fleet.csv with one row per file. A file that fails does not stop the "
         "others. Units are mm.",
         epilog=_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("jobs", metavar="JOBS", help="folder of measurement files (*.csv)")
     p.add_argument("--out", required=True, metavar="OUT",
@@ -44,22 +47,7 @@ def add_parser(subparsers) -> None:
                        help="run the jobs on an existing Dask distributed cluster, e.g. "
                        "tcp://host:8786 (needs pip install 'bladerepair[dask]'; the workers must "
                        "see JOBS and OUT under the same paths)")
-    p.add_argument("--samples", type=int, default=400, metavar="N",
-                   help="points per section in sections.csv (default 400)")
-    p.add_argument("--deform", choices=[m.value for m in DeformMode], default=DEFAULT_MODE.value,
-                   help=f"deformation mode (default {DEFAULT_MODE.value}; see README)")
-    p.add_argument("--one-way", action="store_true",
-                   help="repair each defective band from the section below it only")
-    p.add_argument("--stack-axis", default="0,0,1", metavar="X,Y,Z",
-                   help="stacking axis of every file: sections are planes normal to it "
-                   "(default 0,0,1)")
-    p.add_argument("--probe-radius", type=float, default=None, metavar="MM",
-                   help="compensate this probe radius (mm) along the nx,ny,nz columns of every file")
-    p.add_argument("--no-surface", action="store_true",
-                   help="write only the section files and the summary (no loft, STEP/IGES/STL)")
-    p.add_argument("--drop-outliers", action="store_true",
-                   help="leave the gross outliers of every file out of its repair (see 'bladerepair "
-                   "repair --help'); without it they are only reported")
+    add_repair_options(p, every_file=True)
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar; print only the closing line")
     p.set_defaults(run=run)
@@ -69,19 +57,11 @@ def run(args) -> int:
     from bladerepair import batch
     from bladerepair.io.measurement import parse_axis
 
-    if args.samples < 8:
-        raise InputError(f"--samples must be at least 8, got {args.samples}")
+    options = repair_options(args)
     if args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    if args.probe_radius is not None and not (math.isfinite(args.probe_radius)
-                                              and args.probe_radius > 0):
-        raise InputError(f"--probe-radius must be a positive length in mm, got {args.probe_radius:g}")
+    check_positive_length("--probe-radius", args.probe_radius)
     parse_axis(args.stack_axis)  # a bad axis is the same for every file: say so once
-    options = dict(samples=args.samples, mode=args.deform, two_way=not args.one_way,
-                   stack_axis=args.stack_axis, probe_radius=args.probe_radius,
-                   surface=not args.no_surface)
-    if args.drop_outliers:
-        options["drop_outliers"] = True
     rows = batch.run_batch(args.jobs, args.out, workers=args.workers, scheduler=args.scheduler,
                            job=batch.run_one, progress=not args.quiet, repair_options=options)
     failed = [r for r in rows if not r.ok]

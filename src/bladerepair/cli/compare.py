@@ -7,10 +7,9 @@ Writes ``DIR/error.json``, ``DIR/error_map.png``, ``DIR/sections_overlay.png``,
 
 from __future__ import annotations
 
-import argparse
 import sys
-import warnings
 
+from bladerepair.cli.options import HelpFormatter, warnings_printed
 from bladerepair.errors import InputError
 
 #: Largest --n-u and --n-rows: 2000 x 2000 samples (4e6 points) already take minutes and
@@ -35,7 +34,7 @@ def add_parser(subparsers) -> None:
         "region. Writes DIR/error.json, DIR/error_map.png (the unrolled surface coloured by the "
         "deviation in µm), DIR/sections_overlay.png and re-writes DIR/report.html. Units mm.",
         epilog=_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("dir", metavar="DIR", help="output folder of 'bladerepair repair'")
     p.add_argument("--design", required=True, metavar="DESIGN",
@@ -51,20 +50,15 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from bladerepair.cli.repair import print_warnings, user_warnings
     from bladerepair.compare import compare_dir
 
     if not 16 <= args.n_u <= MAX_SAMPLES_U:
         raise InputError(f"--n-u must be from 16 to {MAX_SAMPLES_U}, got {args.n_u}")
     if not 2 <= args.n_rows <= MAX_ROWS:
         raise InputError(f"--n-rows must be from 2 to {MAX_ROWS}, got {args.n_rows}")
-    with warnings.catch_warnings(record=True) as caught:  # one line each, also before an error
-        warnings.simplefilter("always")
-        try:
-            result = compare_dir(args.dir, args.design, n_u=args.n_u, n_rows=args.n_rows,
-                                 report=not args.no_report)
-        finally:
-            print_warnings("compare", user_warnings(caught))
+    with warnings_printed("compare"):  # one line each, also before an error
+        result = compare_dir(args.dir, args.design, n_u=args.n_u, n_rows=args.n_rows,
+                             report=not args.no_report)
     doc = result.document
 
     def um(x):

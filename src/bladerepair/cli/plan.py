@@ -8,10 +8,10 @@ window per section (Lyu et al. 2017, section 4).
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
+from bladerepair.cli.options import HelpFormatter, check_positive_length
 from bladerepair.density import (
     DEFAULT_FRACTION,
     DEFECT_SIDES,
@@ -51,7 +51,7 @@ def add_parser(subparsers) -> None:
         "arc-length spacing on each part, counter-clockwise from the start of the leading edge. "
         "All lengths in mm.",
         epilog=_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--preset", default=None, metavar="NAME",
@@ -237,14 +237,11 @@ def run(args) -> int:
                          "file's intact sections are planned")
     if args.preset is not None and (args.probe_radius is not None or args.stack_axis != "0,0,1"):
         raise InputError("--probe-radius and --stack-axis apply to --reference only")
-    if not (math.isfinite(args.defect_width) and args.defect_width > 0):
-        raise InputError(f"--defect-width must be a positive length in mm, got {args.defect_width:g}")
+    check_positive_length("--defect-width", args.defect_width)
     if not (math.isfinite(args.fraction) and 0 <= args.fraction <= 1):
         raise InputError(f"--fraction must be in [0, 1] (0 = m_min, 1 = m_max), got "
                          f"{args.fraction:g}")
-    if args.probe_radius is not None and not (math.isfinite(args.probe_radius)
-                                              and args.probe_radius > 0):
-        raise InputError(f"--probe-radius must be a positive length in mm, got {args.probe_radius:g}")
+    check_positive_length("--probe-radius", args.probe_radius)
     defective = parse_ids(args.defective) if args.defective is not None else []
     out = Path(args.out)
     if out.exists() and out.is_dir():

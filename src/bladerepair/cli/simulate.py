@@ -6,11 +6,11 @@ sections (``section,x,y,z``) for ``bladerepair compare --design``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
+from bladerepair.cli.options import HelpFormatter, check_positive_length
 from bladerepair.errors import InputError
 from bladerepair.synth import PRESETS, Defect, preset, simulate_to_files
 from bladerepair.synth.cmm import DEFAULT_DENSITY_FRACTION, DEFAULT_POINTS_PER_PART
@@ -46,7 +46,7 @@ def add_parser(subparsers) -> None:
         "[,nx,ny,nz]) and the design as dense exact sections. All lengths in mm. The same "
         "arguments give the same files.",
         epilog=_EXAMPLE,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--preset", default="compressor", metavar="NAME",
                    help=f"synthetic blade: {', '.join(PRESETS)} (default compressor)")
@@ -168,8 +168,7 @@ def _defect(args, n_sections: int) -> Defect | None:
         raise InputError("--defect-side needs --defect-sections A:B")
     if args.defect_width is None:
         raise InputError("--defect-side needs --defect-width MM")
-    if not (math.isfinite(args.defect_width) and args.defect_width > 0):
-        raise InputError(f"--defect-width must be a positive length in mm, got {args.defect_width:g}")
+    check_positive_length("--defect-width", args.defect_width)
     if not (math.isfinite(args.defect_center) and 0 <= args.defect_center <= 1):
         raise InputError(f"--defect-center must be a fraction in [0, 1], got {args.defect_center:g}")
     return Defect(args.defect_side, args.defect_center, args.defect_width,
@@ -200,9 +199,7 @@ def run(args) -> int:
                          f"CMM's is about 0.001), got {args.noise:g}")
     if args.seed < 0:
         raise InputError(f"--seed must be a whole number >= 0, got {args.seed}")
-    if args.probe_radius is not None and not (math.isfinite(args.probe_radius)
-                                              and args.probe_radius > 0):
-        raise InputError(f"--probe-radius must be a positive length in mm, got {args.probe_radius:g}")
+    check_positive_length("--probe-radius", args.probe_radius)
     if args.points_per_part is not None and not 2 <= args.points_per_part <= MAX_POINTS_PER_PART:
         raise InputError(f"--points-per-part must be from 2 to {MAX_POINTS_PER_PART}, got "
                          f"{args.points_per_part}")

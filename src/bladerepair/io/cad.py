@@ -23,8 +23,12 @@ the OCC writers write into memory (``WriteStream`` / ``Write(BytesIO)``), never 
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
+import re
+import tempfile
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,19 +75,72 @@ _RATIONAL_TOL = 1e-12
 
 
 def _occ():
-    """Import OCP lazily, silence its message printers once, return the module namespace."""
-    global _OCC_READY
-    import OCP  # noqa: F401  (ImportError here is the caller's to report)
-    from OCP.Message import Message, Message_Gravity
-
-    if not _OCC_READY:
-        # The writers and readers print banners and statistics through the default messenger.
-        for printer in Message.DefaultMessenger_s().Printers():
-            printer.SetTraceLevel(Message_Gravity.Message_Fail)
-        _OCC_READY = True
+    """Import OCP lazily (an ImportError here is the caller's to report)."""
+    import OCP  # noqa: F401
 
 
-_OCC_READY = False
+_OCC_LOCK = threading.RLock()
+
+
+class _Messages:
+    """The failure messages OCC sent while :func:`_occ_messages` was active (a file it writes,
+    flushed per message)."""
+
+    def __init__(self, path: str):
+        self.path = path
+
+    def failures(self) -> list[str]:
+        text = Path(self.path).read_text(encoding="utf-8", errors="replace")
+        return [_clean_message(line) for line in text.splitlines() if line.strip("* \t")]
+
+    def reason(self) -> str:
+        """``": <first failure>"`` for an error message, or ``""``."""
+        failures = self.failures()
+        return f": {failures[0]}" if failures else ""
+
+
+@contextlib.contextmanager
+def _occ_messages():
+    """Keep OpenCASCADE's messages off the console while reading or writing a file.
+
+    OCC's readers and writers print through the default messenger (a ``Message_PrinterOStream``
+    on ``std::cout``: a STEP syntax error, banners, statistics), below Python's ``sys.stdout``.
+    For the duration, the messenger's printers are taken out and one that writes the failures
+    to a temporary file is put in (yielded as :class:`_Messages`, to give the reason in our
+    own error message); on exit the printers are put back, always, so OCC elsewhere in the
+    process is left as it was. Unlike redirecting file descriptors 1 and 2 this leaves other
+    threads' output alone (a progress bar, a Dask worker's log).
+    """
+    _occ()
+    from OCP.Message import Message, Message_Gravity, Message_PrinterOStream
+
+    with _OCC_LOCK:  # one messenger per process
+        messenger = Message.DefaultMessenger_s()
+        saved = list(messenger.Printers())
+        fd, name = tempfile.mkstemp(prefix="bladerepair-occ-", suffix=".log")
+        os.close(fd)
+        capture = None
+        try:
+            for printer in saved:
+                messenger.RemovePrinter(printer)
+            capture = Message_PrinterOStream(name, False, Message_Gravity.Message_Fail)
+            messenger.AddPrinter(capture)
+            yield _Messages(name)
+        finally:
+            if capture is not None:
+                messenger.RemovePrinter(capture)
+                capture.Close()
+            for printer in saved:
+                messenger.AddPrinter(printer)
+            Path(name).unlink()
+
+
+def _clean_message(line: str) -> str:
+    """``**** ERR StepFile : Undefined Parsing: Line 3: ...    ****`` -> ``Line 3: ...``."""
+    text = " ".join(line.strip().strip("*").split())
+    text = re.sub(r"^ERR\s+\w+\s*:\s*", "", text)
+    text = re.sub(r"^Undefined Parsing:\s*", "", text)
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def _array1(values, kind: str):
@@ -228,6 +285,51 @@ def _check_surface(surface) -> BladeSurface:
     return surface
 
 
+def _write_model(surface: BladeSurface, path: PathLike, protected, fmt: str, writer) -> None:
+    """Convert the surface to a face, hand it to an OCC writer, write its file atomically.
+
+    ``writer(path)`` makes the OCC writer and returns two callables: ``transfer(face) -> bool``
+    and ``write(buffer) -> bool`` (into memory, never to the target). ``fmt`` names the format
+    in the error messages.
+    """
+    _check_surface(surface)
+    with _occ_messages() as messages:
+        transfer, write = writer(Path(path))
+        if not transfer(to_occ_face(surface)):
+            raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not transfer the surface to "
+                              f"{fmt}{messages.reason()}")
+        buffer = io.BytesIO()
+        if not write(buffer):
+            raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not write the {fmt} model"
+                              f"{messages.reason()}")
+    atomic_write_bytes(path, buffer.getvalue(), protected=protected)
+
+
+def _step_writer(path: Path):
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    writer = STEPControl_Writer()
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    Interface_Static.SetCVal_s("write.step.product.name", path.stem or "surface")
+    return (lambda face: writer.Transfer(face, STEPControl_AsIs) == IFSelect_RetDone,
+            lambda buffer: writer.WriteStream(buffer) == IFSelect_RetDone)
+
+
+def _iges_writer(path: Path):
+    from OCP.IGESControl import IGESControl_Controller, IGESControl_Writer
+
+    IGESControl_Controller.Init_s()
+    writer = IGESControl_Writer("MM", 0)  # mode 0: faces as trimmed surfaces (no BRep entities)
+
+    def write(buffer) -> bool:
+        writer.ComputeModel()
+        return bool(writer.Write(buffer))
+
+    return (lambda face: bool(writer.AddShape(face)), write)
+
+
 def write_step(surface: BladeSurface, path: PathLike, *, protected: Iterable[PathLike] = ()) -> None:
     """Write the surface as one B-spline face to a STEP file (AP214, millimetres), atomically.
 
@@ -243,21 +345,7 @@ def write_step(surface: BladeSurface, path: PathLike, *, protected: Iterable[Pat
     ExportError
         If OpenCASCADE cannot build or write the model.
     """
-    _check_surface(surface)
-    _occ()
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.Interface import Interface_Static
-    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
-
-    writer = STEPControl_Writer()
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
-    Interface_Static.SetCVal_s("write.step.product.name", Path(path).stem or "surface")
-    if writer.Transfer(to_occ_face(surface), STEPControl_AsIs) != IFSelect_RetDone:
-        raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not transfer the surface to STEP")
-    buffer = io.BytesIO()
-    if writer.WriteStream(buffer) != IFSelect_RetDone:
-        raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not write the STEP model")
-    atomic_write_bytes(path, buffer.getvalue(), protected=protected)
+    _write_model(surface, path, protected, "STEP", _step_writer)
 
 
 def write_iges(surface: BladeSurface, path: PathLike, *, protected: Iterable[PathLike] = ()) -> None:
@@ -271,22 +359,11 @@ def write_iges(surface: BladeSurface, path: PathLike, *, protected: Iterable[Pat
     ExportError
         If OpenCASCADE cannot build or write the model.
     """
-    _check_surface(surface)
-    _occ()
-    from OCP.IGESControl import IGESControl_Controller, IGESControl_Writer
-
-    IGESControl_Controller.Init_s()
-    writer = IGESControl_Writer("MM", 0)  # mode 0: faces as trimmed surfaces (no BRep entities)
-    if not writer.AddShape(to_occ_face(surface)):
-        raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not transfer the surface to IGES")
-    writer.ComputeModel()
-    buffer = io.BytesIO()
-    if not writer.Write(buffer):
-        raise ExportError(f"{os.fspath(path)}: OpenCASCADE could not write the IGES model")
-    atomic_write_bytes(path, buffer.getvalue(), protected=protected)
+    _write_model(surface, path, protected, "IGES", _iges_writer)
 
 
 def _read_shape(path: PathLike):
+    """The shape of a STEP or IGES file, OCC's messages kept off the console."""
     _occ()
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.IGESControl import IGESControl_Reader
@@ -295,19 +372,21 @@ def _read_shape(path: PathLike):
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix in (".step", ".stp"):
-        reader = STEPControl_Reader()
+        reader, fmt = STEPControl_Reader(), "STEP"
     elif suffix in (".iges", ".igs"):
-        reader = IGESControl_Reader()
+        reader, fmt = IGESControl_Reader(), "IGES"
     else:
         raise InputError(f"{p}: not a STEP (.step, .stp) or IGES (.iges, .igs) file")
     if not p.is_file():
         raise InputError(f"{p}: no such file")
-    if reader.ReadFile(os.fspath(p)) != IFSelect_RetDone:
-        raise InputError(f"{p}: OpenCASCADE cannot read this file as {suffix[1:].upper()}")
-    reader.TransferRoots()
-    shape = reader.OneShape()
-    if shape.IsNull():
-        raise InputError(f"{p}: the file holds no shape")
+    with _occ_messages() as messages:
+        if reader.ReadFile(os.fspath(p)) != IFSelect_RetDone:
+            raise InputError(f"{p}: OpenCASCADE cannot read this file as {fmt}"
+                             f"{messages.reason()}")
+        reader.TransferRoots()
+        shape = reader.OneShape()
+        if shape.IsNull():
+            raise InputError(f"{p}: the file holds no shape{messages.reason()}")
     return shape
 
 
@@ -342,7 +421,6 @@ def read_surfaces(path: PathLike) -> list[BladeSurface]:
     InputError
         If the file cannot be read or holds no B-spline face.
     """
-    shape = _read_shape(path)
     from OCP.BRepAdaptor import BRepAdaptor_Surface
     from OCP.GeomAbs import GeomAbs_BezierSurface, GeomAbs_BSplineSurface
     from OCP.GeomConvert import GeomConvert
@@ -350,6 +428,7 @@ def read_surfaces(path: PathLike) -> list[BladeSurface]:
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
+    shape = _read_shape(path)
     out = []
     explorer = TopExp_Explorer(shape, TopAbs_FACE)
     while explorer.More():
@@ -363,7 +442,11 @@ def read_surfaces(path: PathLike) -> list[BladeSurface]:
         else:
             occ_surface = None
         if occ_surface is not None:
-            out.append(_orient(from_occ(occ_surface), face.Orientation() == TopAbs_REVERSED))
+            try:
+                surface = from_occ(occ_surface)
+            except InputError as exc:
+                raise InputError(f"{os.fspath(path)}: {exc}") from None
+            out.append(_orient(surface, face.Orientation() == TopAbs_REVERSED))
         explorer.Next()
     if not out:
         raise InputError(f"{os.fspath(path)}: the file holds no B-spline surface")

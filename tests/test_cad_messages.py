@@ -1,0 +1,73 @@
+"""OpenCASCADE's own messages stay off the console: a corrupt STEP/IGES file gets one line of ours.
+
+OCC prints a STEP syntax error through its default messenger on ``std::cout``, below Python's
+``sys.stdout``, so only a real process that captures its file descriptors shows it.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from bladerepair.errors import InputError
+from bladerepair.io import cad
+
+pytest.importorskip("OCP")
+
+_HEADER = "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;1');\nENDSEC;\nDATA;\n"
+
+CORRUPT = [
+    # name, content, words of the one line on stderr
+    ("syntax.step", "ISO-10303-21;\nnonsense\n",
+     ["syntax.step", "cannot read this file as STEP", "Line 3", "expecting HEADER"]),
+    ("entity.step", _HEADER + "#1=CARTESIAN_POINT('',(0.,0.,0.));\n#2=FOO(;\nENDSEC;\n"
+     "END-ISO-10303-21;\n", ["entity.step", "cannot read this file as STEP", "Line ", "unexpected"]),
+    ("empty.step", "", ["empty.step", "cannot read this file as STEP", "end of file"]),
+    ("garbage.igs", "not an IGES file at all\n" * 5, ["garbage.igs", "cannot read this file as IGES"]),
+]
+
+
+def _run(*argv):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
+    env.pop("BLADEREPAIR_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "bladerepair.cli.main", *argv],
+                          capture_output=True, text=True, env=env, timeout=300, check=False)
+
+
+@pytest.mark.parametrize("name, content, words", CORRUPT, ids=[c[0] for c in CORRUPT])
+def test_corrupt_design_prints_one_line_and_nothing_on_stdout(tmp_path, name, content, words):
+    design = tmp_path / name
+    design.write_text(content)
+    proc = _run("compare", str(tmp_path / "out"), "--design", str(design))
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("bladerepair compare: error: --design ")
+    for word in words:
+        assert word in lines[0]
+    assert "\x1b" not in proc.stderr  # no colour codes of OCC's console printer
+
+
+def test_reading_restores_the_messengers_printers(tmp_path, capfd):
+    # OCC elsewhere in the process keeps its console printer: only our reads are silenced.
+    from OCP.Message import Message
+
+    messenger = Message.DefaultMessenger_s()
+    n_before = messenger.Printers().Length()
+    (tmp_path / "bad.step").write_text("ISO-10303-21;\nnonsense\n")
+    with pytest.raises(InputError, match=r"bad\.step: OpenCASCADE cannot read .*: Line 3"):
+        cad.read_surface(tmp_path / "bad.step")
+    assert capfd.readouterr().out == ""
+    assert messenger.Printers().Length() == n_before >= 1
+    messenger.SendFail("probe after the read")
+    assert "probe after the read" in capfd.readouterr().out
+
+
+def test_clean_message():
+    line = "**** ERR StepFile : Undefined Parsing: Line 3: Incorrect syntax: unexpected TYPE    ****"
+    assert cad._clean_message(line) == "Line 3: Incorrect syntax: unexpected TYPE"
+    assert len(cad._clean_message("x" * 1000)) == 200
