@@ -1,11 +1,28 @@
-"""Benchmark of outlier detection (bladerepair.outliers): false positives on clean simulated blades and
-detection of planted 0.05 mm outliers by where they sit (side, edge, edge/side join, gap end).
+"""Benchmark of the gross-outlier detector (:mod:`bladerepair.outliers`).
 
-Run: ``.venv/bin/python bench/bench_outliers.py 0.001 0.002 0.005`` (probe noise in mm); prints the
-table quoted in ``bladerepair.outliers``. Not in ``make bench`` (about a minute per noise level).
+False positives on clean simulated blades, and detection of planted 0.05 mm outliers by where they
+sit (side, edge, edge/side join, gap end), in two cases:
+
+* **harsh**: an outlier at every 9th point of every section at once (so the neighbouring sections
+  are contaminated at the same places), three offsets in turn;
+* **sparse**: a few outliers per blade (3, at random points of random sections, the category of
+  each drawn uniformly), 6 draws per blade.
+
+Also the time per blade and of one 40-section blade (the paper's density, 10 defective sections),
+the case ``bladerepair repair`` meets.
+
+Run: ``.venv/bin/python bench/bench_outliers.py [-v] 0.001 0.002 0.005`` (probe noise in mm);
+prints the tables quoted in ``bladerepair.outliers``. Not in ``make bench`` (a few minutes).
 """
-import sys, time
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import defaultdict
+
 import numpy as np
+
 from bladerepair.io.measurement import Measurement
 from bladerepair.outliers import find_outliers
 from bladerepair.section import Frame, find_gaps
@@ -14,9 +31,14 @@ from bladerepair.synth.blade import PART_NAMES
 
 FRAME = Frame.from_axis((0.0, 0.0, 1.0))
 OUTLIER = 0.05
+#: Outliers per blade and draws per blade in the sparse case.
+SPARSE_OUTLIERS = 3
+SPARSE_DRAWS = 6
+CATEGORIES = ("side", "edge", "edge/side join", "gap end")
 
 
 def jittered(blade, heights, counts, noise, rng, jitter):
+    """Intact sections with ``counts`` points a part, positions jittered by ``jitter`` steps."""
     out = []
     for h in heights:
         sec = blade.section(float(h))
@@ -34,15 +56,20 @@ def jittered(blade, heights, counts, noise, rng, jitter):
     return out
 
 
+def _from_simulation(mm):
+    return [(mm.points[mm.rows(s)], mm.surface_normals[mm.rows(s)], mm.part[mm.rows(s)],
+             mm.plans[k].status) for k, s in enumerate(mm.ids)]
+
+
 def cases(rng, noise):
+    """(label, sections) of the 8 configurations of each preset (module notes of outliers.py)."""
     from bladerepair.cli.demo import demo_case
+
     for name in ("compressor", "turbine", "fan"):
         blade, n_sections, defect = demo_case(name)
         mm = measure(blade, blade.heights(n_sections), points_per_part="density", defect=defect,
                      noise=noise, rng=rng)
-        yield f"{name}/demo (12 sections, l/l0 = 3.5)", [
-            (mm.points[mm.rows(s)], mm.surface_normals[mm.rows(s)], mm.part[mm.rows(s)],
-             mm.plans[k].status) for k, s in enumerate(mm.ids)]
+        yield f"{name}/demo (12 sections, l/l0 = 3.5)", _from_simulation(mm)
     for name in ("compressor", "turbine", "fan"):
         blade = preset(name)
         hs = blade.heights(6)
@@ -50,18 +77,20 @@ def cases(rng, noise):
         for side in ("pressure", "suction"):
             d = Defect(side, 0.5, mid.part_length(side) / 3.5, sections=(3, 4))
             mm = measure(blade, hs, points_per_part="density", defect=d, noise=noise, rng=rng)
-            yield f"{name}/paper density, {side} defect", [
-                (mm.points[mm.rows(s)], mm.surface_normals[mm.rows(s)], mm.part[mm.rows(s)],
-                 mm.plans[k].status) for k, s in enumerate(mm.ids)]
+            yield f"{name}/paper density, {side} defect", _from_simulation(mm)
         for side in (21, 40):
             for jit in (0.0, 0.25, 0.4):
-                counts = {"leading_edge": 9, "suction": side, "trailing_edge": 9, "pressure": side}
-                yield f"{name}/{side} a side, jitter {jit}", jittered(blade, hs, counts, noise, rng, jit)
+                counts = {"leading_edge": 9, "suction": side, "trailing_edge": 9,
+                          "pressure": side}
+                yield (f"{name}/{side} a side, jitter {jit}",
+                       jittered(blade, hs, counts, noise, rng, jit))
         counts = {"leading_edge": 15, "suction": 30, "trailing_edge": 11, "pressure": 30}
-        yield f"{name}/dense edges (15, 11), 30 a side, jitter 0.3", jittered(blade, hs, counts, noise, rng, 0.3)
+        yield (f"{name}/dense edges (15, 11), 30 a side, jitter 0.3",
+               jittered(blade, hs, counts, noise, rng, 0.3))
 
 
 def as_measurement(secs):
+    """The sections as a Measurement whose rows are lines of a file (header on line 1)."""
     heights = [float(p[0, 2]) for p, *_ in secs]
     rows, start = [], 2
     for p, *_ in secs:
@@ -74,82 +103,142 @@ def as_measurement(secs):
 
 
 def categories(p, part):
-    m = len(p)
+    """Where each point sits (file order): gap end, edge/side join, edge or side."""
     change = part != np.roll(part, 1)
     join = change | np.roll(change, -1) | np.roll(change, 1)
-    gap_end = np.zeros(m, bool)
+    gap_end = np.zeros(len(p), bool)
     for i, j in find_gaps(p[:, :2]):
         gap_end[[i, j]] = True
     edge = (part == 0) | (part == 2)
-    return np.where(gap_end, "gap end", np.where(join, "edge/side join", np.where(edge, "edge", "side")))
+    return np.where(gap_end, "gap end",
+                    np.where(join, "edge/side join", np.where(edge, "edge", "side")))
 
 
-def run(noise, seed=11):
+class Tally:
+    """Found / planted per category and per (preset, category); flagged clean points."""
+
+    def __init__(self):
+        self.found = defaultdict(int)
+        self.planted = defaultdict(int)
+        self.by_preset = defaultdict(lambda: [0, 0])
+        self.clean = 0
+        self.false = 0
+        self.false_near = 0
+
+    def add(self, preset_name, secs, truth, report):
+        got = defaultdict(set)
+        for o in report.outliers:
+            got[o.section_id - 1].add(o.index)
+        for s, ((p, _, part, _), idx) in enumerate(zip(secs, truth, strict=True)):
+            cat = categories(p, part)
+            for i in idx:
+                hit = i in got[s]
+                self.planted[cat[i]] += 1
+                self.found[cat[i]] += hit
+                self.by_preset[preset_name, cat[i]][0] += hit
+                self.by_preset[preset_name, cat[i]][1] += 1
+            extra = got[s] - set(np.asarray(idx).tolist())
+            self.clean += len(p) - len(idx)
+            self.false += len(extra)
+            self.false_near += sum(len(idx) > 0 and np.min(np.abs(np.asarray(idx) - i)) <= 3
+                                   for i in extra)
+
+    def lines(self, verbose):
+        out = [f"      clean points flagged {self.false} of {self.clean} "
+               f"({self.false_near} within 3 points of a planted one)"]
+        for c in CATEGORIES:
+            if self.planted[c]:
+                out.append(f"      {c:15s} {self.found[c]:5d} / {self.planted[c]:5d}  "
+                           f"({100 * self.found[c] / self.planted[c]:5.1f} %)")
+        if verbose:
+            for (name, c), (f, n) in sorted(self.by_preset.items()):
+                out.append(f"        {name:10s} {c:15s} {f:4d} / {n:4d}")
+        return out
+
+
+def _plant(secs, picks, rng):
+    """Copies of the sections with the points ``picks[s]`` moved by OUTLIER along the normal."""
+    out = []
+    for (p, n, part, status), idx in zip(secs, picks, strict=True):
+        q = p.copy()
+        q[idx] += OUTLIER * rng.choice([-1.0, 1.0], len(idx))[:, None] * n[idx]
+        out.append((q, n, part, status))
+    return out
+
+
+def _sparse_picks(secs, rng):
+    """SPARSE_OUTLIERS points of random sections, at least 4 points apart within a section; each
+    in a category drawn uniformly from those the blade has (gap ends are rare otherwise)."""
+    cats = [categories(p, part) for p, _, part, _ in secs]
+    present = [c for c in CATEGORIES if any((x == c).any() for x in cats)]
+    picks = [[] for _ in secs]
+    while sum(map(len, picks)) < SPARSE_OUTLIERS:
+        c = present[int(rng.integers(len(present)))]
+        where = [(s, i) for s, x in enumerate(cats) for i in np.flatnonzero(x == c)]
+        s, i = where[int(rng.integers(len(where)))]
+        m = len(secs[s][0])
+        if all(min(abs(i - j), m - abs(i - j)) >= 4 for j in picks[s]):
+            picks[s].append(int(i))
+    return [np.array(x, dtype=np.int64) for x in picks]
+
+
+def _timed(measurement, clock):
+    t0 = time.process_time()
+    report = find_outliers(measurement)
+    clock.append(time.process_time() - t0)
+    return report
+
+
+def run(noise, seed=11, verbose=False):
     rng = np.random.default_rng(seed)
-    fp = clean = 0
-    fp_where = {}
-    fp_clean_run = [0]
-    by_preset = {}
-    det, planted = {}, {}
-    t_total, n_blades = 0.0, 0
+    clean_fp, clean_n, clean_where = 0, 0, defaultdict(int)
+    harsh, sparse = Tally(), Tally()
+    clock = []
     for label, secs in cases(rng, noise):
-        t0 = time.perf_counter()
-        rep = find_outliers(as_measurement(secs))
-        t_total += time.perf_counter() - t0
-        n_blades += 1
-        clean += sum(len(p) for p, *_ in secs)
-        fp += len(rep.outliers)
-        fp_clean_run[0] += len(rep.outliers)
-        for o in rep.outliers:
+        name = label.split("/")[0]
+        f0, p0 = sum(harsh.found.values()), sum(harsh.planted.values())
+        report = _timed(as_measurement(secs), clock)
+        clean_n += sum(len(p) for p, *_ in secs)
+        clean_fp += len(report.outliers)
+        for o in report.outliers:
             p, _, part, _ = secs[o.section_id - 1]
-            c = categories(p, part)[o.index]
-            fp_where[c] = fp_where.get(c, 0) + 1
-        d0 = sum(det.values()); p0 = sum(planted.values())
+            clean_where[str(categories(p, part)[o.index])] += 1
         for offset in (0, 3, 6):
-            planted_secs, truth = [], []
-            for p, n, part, status in secs:
-                idx = np.arange(offset, len(p), 9)
-                sign = rng.choice([-1.0, 1.0], len(idx))
-                q = p.copy()
-                q[idx] += OUTLIER * sign[:, None] * n[idx]
-                planted_secs.append((q, n, part, status))
-                truth.append(idx)
-            t0 = time.perf_counter()
-            rep = find_outliers(as_measurement(planted_secs))
-            t_total += time.perf_counter() - t0
-            n_blades += 1
-            found = {}
-            for o in rep.outliers:
-                found.setdefault(o.section_id - 1, set()).add(o.index)
-            for s, ((p, n, part, _), idx) in enumerate(zip(secs, truth)):
-                cat = categories(p, part)
-                got = found.get(s, set())
-                for i in idx:
-                    planted[cat[i]] = planted.get(cat[i], 0) + 1
-                    det[cat[i]] = det.get(cat[i], 0) + (i in got)
-                    key = (label, cat[i]) if cat[i] == "edge" and label.startswith("compressor") else (label.split("/")[0], cat[i])
-                    by_preset.setdefault(key, [0, 0]); by_preset[key][0] += (i in got); by_preset[key][1] += 1
-                extra = got - set(idx.tolist())
-                fp += len(extra)
-                clean += len(p) - len(idx)
-                for i in extra:
-                    pass
-                for i in extra:
-                    fp_where["next to a planted one" if np.min(np.abs(idx - i)) <= 3 else cat[i]] = \
-                        fp_where.get("next to a planted one" if np.min(np.abs(idx - i)) <= 3 else cat[i], 0) + 1
-        if VERBOSE: print(f"   {label}: detected {sum(det.values()) - d0} / {sum(planted.values()) - p0}")
-    print(f"noise {noise * 1e3:g} um: false positives {fp} of {clean} clean points ({fp_clean_run[0]} in the clean runs) {fp_where}; "
-          f"{t_total / n_blades * 1e3:.0f} ms per 6-section blade")
-    if VERBOSE:
-        for key in sorted(by_preset):
-            print("   ", key, by_preset[key])
-    for c in sorted(planted):
-        print(f"   detected {c:15s} {det[c]:4d} / {planted[c]:4d}  ({100 * det[c] / planted[c]:.1f} %)")
+            picks = [np.arange(offset, len(p), 9) for p, *_ in secs]
+            planted = _plant(secs, picks, rng)
+            harsh.add(name, secs, picks, _timed(as_measurement(planted), clock))
+        for _ in range(SPARSE_DRAWS):
+            picks = _sparse_picks(secs, rng)
+            planted = _plant(secs, picks, rng)
+            sparse.add(name, secs, picks, _timed(as_measurement(planted), clock))
+        if verbose:
+            print(f"    {label}: harsh {sum(harsh.found.values()) - f0} / "
+                  f"{sum(harsh.planted.values()) - p0}")
+    print(f"noise {noise * 1e3:g} um: clean blades: {clean_fp} of {clean_n} points flagged "
+          f"{dict(clean_where)}; {np.mean(clock) * 1e3:.0f} ms CPU per blade (6-12 sections)")
+    print("   harsh (every 9th point of every section):")
+    print("\n".join(harsh.lines(verbose)))
+    print(f"   sparse ({SPARSE_OUTLIERS} per blade, {SPARSE_DRAWS} draws per blade):")
+    print("\n".join(sparse.lines(verbose)))
 
 
-VERBOSE = False
+def time_40(name="compressor", repeat=5):
+    """CPU time of find_outliers on 40 sections (10 defective), the paper's density."""
+    blade = preset(name)
+    hs = blade.heights(40)
+    width = blade.section(float(hs[20])).part_length("pressure") / 3.5
+    mm = measure(blade, hs, points_per_part="density",
+                 defect=Defect("pressure", 0.5, width, sections=(16, 25)), noise=0.001, rng=0)
+    m = as_measurement(_from_simulation(mm))
+    clock = []
+    for _ in range(repeat):
+        report = _timed(m, clock)
+    print(f"40 sections ({m.n_points} points, {name}): {min(clock):.3f} s CPU "
+          f"(best of {repeat}), {len(report.outliers)} flagged")
+
+
 if __name__ == "__main__":
-    VERBOSE = "-v" in sys.argv
-    sys.argv = [a for a in sys.argv if a != "-v"]
-    for a in sys.argv[1:]:
-        run(float(a))
+    verbose = "-v" in sys.argv
+    for a in (a for a in sys.argv[1:] if a != "-v"):
+        run(float(a), verbose=verbose)
+    time_40()

@@ -16,7 +16,7 @@ from bladerepair.outliers import (
     section_deviations,
     without_outliers,
 )
-from bladerepair.section import Frame
+from bladerepair.section import Frame, find_gaps, order_points
 from bladerepair.synth import Defect, measure, preset
 
 FRAME = Frame.from_axis((0.0, 0.0, 1.0))
@@ -88,6 +88,38 @@ def test_planted_outliers_are_found_by_their_lines(name):
         assert np.sign(o.deviation) == np.sign(size)
         assert abs(abs(o.deviation) - OUTLIER) < 0.01  # the normal distance, within the noise
         assert o.threshold < abs(o.deviation)
+
+
+def _places(sim, section_id: int) -> dict:
+    """Rows (into sim.points) of one section: the middle of its leading-edge arc, the first
+    suction-side point after that arc (an edge/side join) and both ends of its gap."""
+    rows = sim.rows(section_id)
+    part = sim.part[rows]
+    uv = sim.points[rows, :2]
+    order = order_points(uv)
+    gaps = find_gaps(uv[order])
+    edge = rows[part == 0]
+    join = rows[part == 1][np.argmin(sim.s[rows][part == 1])]
+    places = {"edge": int(edge[len(edge) // 2]), "join": int(join)}
+    if gaps:
+        i, j = gaps[0]
+        places["gap end (before)"] = int(rows[order[i]])
+        places["gap end (after)"] = int(rows[order[j]])
+    return places
+
+
+@pytest.mark.parametrize("name", ["compressor", "turbine", "fan"])
+def test_outliers_at_edges_joins_and_gap_ends_are_found(name):
+    # section 3 of 5 (defective) has two sections each side: the other sections' prediction
+    # finds what the in-section cubic cannot (an elliptical edge, a join, a gap end)
+    sim = _simulate(name, seed=7)
+    missed = []
+    for where, row in _places(sim, 3).items():
+        for size in (OUTLIER, -OUTLIER):
+            report = find_outliers(_as_measurement(sim, _plant(sim, {row: size})))
+            if report.rows != (row + 2,):
+                missed.append((where, size, report.rows))
+    assert missed == []
 
 
 @pytest.mark.parametrize("name", ["compressor", "turbine"])

@@ -58,17 +58,40 @@ of 2 sqrt(h)) and bends the curve there; keeping the parameters still leaves 24-
 joins. The chord-length cubic is best on sides, with uneven spacing too; at joins no local
 predictor is good, hence the regular windows and the allowances.
 
-Measured on the detector (:data:`MEASURED`; all three presets, 6 or 12 sections, 8
-configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density with a defect
-on either side, 21 and 40 points a side with the positions jittered by 0, 25 % and 40 % of a step
-(adjacent spacings up to 3x and 9x apart), denser edges (15 and 11 points) at 30 a side; 0.05 mm
-outliers, outwards or inwards at random, planted at every 9th point of every section in turn):
-no clean point was flagged in the 13 000 points of the clean blades at 1 and 2 µm probe noise
-and one at 5 µm; of the outliers, 96 % on the sides were found at 1-2 µm (79 % at 5 µm), 66 % on
-the edges (compressor and turbine about 88 %, the fan's elliptical edges 28 %), 29-33 % at the
-edge/side joins and none at a gap's end (a one-sided extrapolation needs 6x the evidence there).
-About 1.5 % of the outliers also flagged a clean neighbour. About 0.1 s for a 6-section blade,
-1.7 s for 50 sections of 400 points.
+5. **Other sections** (a section with :data:`CROSS_SECTIONS` sections on either side). Each
+   section is the closed centripetal quintic through its points (the in-section hits left out),
+   sampled nose to nose at the same arc-length fractions; the cubic in height through the 2 + 2
+   sections around a section predicts it, and a point's deviation is its normal distance from
+   that prediction (the prediction carries the edge curvature, and a gap end has it too).
+   Threshold ``max(CROSS_FLOOR * absolute, CROSS_NOISE_FACTOR * sigma * a,
+   CROSS_MODEL_FACTOR * spread)``, spread the neighbours' centripetal-against-chord-length
+   interpolation difference there; flagged if the strongest within 2 points and not explained by
+   an adjacent section's point at the same place (:data:`CROSS_EXPLAINS`). Measured on clean,
+   noise-free sections (µm): 2 + 2 within 6-46 of the section at edges, 20-95 at joins, 14-97 on
+   sides (largest, turbine with jittered positions); 1 + 1 or one-sided extrapolation from 2
+   sections 120-740 at the fan's edges, so those are not used.
+
+Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
+12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
+with a defect on either side, 21 and 40 points a side with the positions jittered by 0, 25 % and
+40 % of a step, denser edges (15 and 11 points) at 30 a side; 0.05 mm outliers, outwards or
+inwards at random). *Harsh*: every 9th point of every section at once, so the neighbouring
+sections are hit at the same places. *Sparse*: 3 outliers per blade at random points of random
+sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noise::
+
+                          harsh                 sparse
+    side                  96 / 96 / 80 %        99 / 99 / 93 %
+    edge                  67 / 66 / 54 %        75 / 75 / 61 %
+    edge/side join        37 / 34 / 14 %        54 / 54 / 32 %
+    gap end                6 /  6 /  6 %        20 / 20 / 13 %
+
+Before the cross-section stage, on the same draws: harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 /
+10, 0 / 0 / 0 %; sparse 98 / 97 / 91, 59 / 59 / 48, 33 / 33 / 16, 0 / 0 / 0 %. One clean point
+(an edge, the in-section stage, before as well) was flagged in the 13 183 points of the clean
+blades at each noise level. In the sparse case 26 / 26 / 25 clean points were flagged in 78 558
+(15 / 14 / 16 within 3 points of a planted one; before 20 / 19 / 21 and 15 / 14 / 16): a few
+at the same place as a planted outlier in an adjacent section. CPU time: 59-85 ms per 6-12
+section blade (before 49-60 ms), 0.41 s for 40 sections of the paper's density (before 0.20 s).
 
 References
 ----------
@@ -80,11 +103,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
+from bladerepair import bspline
 from bladerepair.section import find_gaps, order_points
 
 __all__ = [
     "ABSOLUTE_THRESHOLD",
+    "CROSS_EXPLAINS",
+    "CROSS_FLOOR",
+    "CROSS_MODEL_FACTOR",
+    "CROSS_NOISE_FACTOR",
+    "CROSS_SECTIONS",
     "IRREGULAR_ALLOWANCE",
     "MEASURED",
     "MODEL_FACTOR",
@@ -126,6 +156,32 @@ IRREGULAR_ALLOWANCE = 0.25
 #: A point deviating by more than this fraction of its threshold is a suspect (step 3).
 SUSPECT_FRACTION = 0.5
 
+#: Sections on each side that predict a section (a cubic in height through 2 + 2); a section
+#: without them (the first two, the last two) has the in-section test only.
+CROSS_SECTIONS = 2
+
+#: Smallest deviation flagged by the cross-section test, in units of ``absolute``: the
+#: prediction from 2 + 2 sections is off by up to 23 µm on clean sections (the fan, measured).
+CROSS_FLOOR = 1.4
+
+#: Noise term of the cross-section test (times ``sigma`` and the prediction's amplification): its
+#: clean deviations carry the prediction's own smooth error as well (up to 6.8 sigma at 5 µm).
+CROSS_NOISE_FACTOR = 5.5
+
+#: Multiplier of the neighbours' interpolation spread (centripetal against chord-length quintic
+#: between their points) in the cross-section threshold.
+CROSS_MODEL_FACTOR = 3.0
+
+#: An adjacent section's point whose in-section ratio (deviation / threshold) is this fraction of a
+#: point's cross-section ratio explains it (the weight of the adjacent sections in the 2 + 2
+#: prediction is 2/3): the point is not flagged.
+CROSS_EXPLAINS = 2.0 / 3.0
+
+#: Samples per side (nose to nose) of a section seen by its neighbours, and the grid for its
+#: arc length.
+_CROSS_SAMPLES = 400
+_CROSS_GRID = 4000
+
 #: Points per prediction (a cubic through 4) and the neighbours looked at on each side.
 _WINDOW = 4
 _REACH = _WINDOW + 2
@@ -135,14 +191,21 @@ _SHAPES = (2, 1, 3, 0, 4)
 _LEAVE_OUT = 3
 
 #: The detector on the synthetic blades (module notes): probe noise (mm) -> clean points flagged
-#: in the clean blades (of about 13 160), and outliers found / planted by where they were.
+#: in the clean blades (of 13 183), outliers found / planted by where they were (harsh case) and
+#: the sparse case.
 MEASURED: dict = {
-    0.001: {"false_positives": 0, "side": (2829, 2939), "edge": (429, 648),
-            "edge/side join": (286, 880), "gap end": (0, 16), "clean neighbour flagged": 58},
-    0.002: {"false_positives": 0, "side": (2817, 2939), "edge": (429, 648),
-            "edge/side join": (256, 880), "gap end": (0, 16), "clean neighbour flagged": 66},
-    0.005: {"false_positives": 1, "side": (2334, 2939), "edge": (350, 648),
-            "edge/side join": (94, 880), "gap end": (0, 16), "clean neighbour flagged": 73},
+    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (434, 648),
+            "edge/side join": (324, 880), "gap end": (1, 16), "clean neighbour flagged": 64,
+            "sparse": {"side": (177, 179), "edge": (123, 165), "edge/side join": (89, 166),
+                       "gap end": (6, 30), "clean flagged": 26}},
+    0.002: {"false_positives": 1, "side": (2818, 2939), "edge": (430, 648),
+            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 72,
+            "sparse": {"side": (177, 179), "edge": (123, 165), "edge/side join": (90, 166),
+                       "gap end": (6, 30), "clean flagged": 26}},
+    0.005: {"false_positives": 1, "side": (2362, 2939), "edge": (350, 648),
+            "edge/side join": (123, 880), "gap end": (1, 16), "clean neighbour flagged": 61,
+            "sparse": {"side": (166, 179), "edge": (101, 165), "edge/side join": (53, 166),
+                       "gap end": (4, 30), "clean flagged": 25}},
 }
 
 
@@ -664,6 +727,176 @@ def _noise_estimate(per_section) -> float:
     return float(1.4826 * np.median(np.abs(z - np.median(z))))
 
 
+# --- the other sections' evidence --------------------------------------------------------------
+
+
+def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
+    """One section as seen by its neighbours: the closed centripetal quintic through its kept
+    ordered points, sampled nose to nose on each side at :data:`_CROSS_SAMPLES` cosine-spaced
+    arc-length fractions.
+
+    Returns samples (2F, 2), ``bad`` (2F,) (inside a gap), ``spread`` (2F,) (the normal distance
+    to the chord-length quintic through the same points, the interpolation's uncertainty between
+    its points), and the two noses (2, 2).
+    """
+    idx = np.flatnonzero(kept)
+    p = q[idx]
+    u = bspline.parameterize(p, closed=True, exponent=0.5)
+    curve = bspline.interpolate_closed(p, u)
+    u1 = bspline.parameterize(p, closed=True, exponent=1.0)
+    chord = bspline.interpolate_closed(p, u1)
+    grid = np.arange(_CROSS_GRID) / _CROSS_GRID
+    pts = curve(grid)
+    a = int(np.argmax(np.linalg.norm(p - p.mean(axis=0), axis=1)))   # an end of the chord
+    b = int(np.argmax(np.linalg.norm(p - p[a], axis=1)))              # the other end
+    along = pts @ (p[b] - p[a])
+    ends = (int(np.argmin(along)), int(np.argmax(along)))
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1))]
+    length = cum[-1]
+    bad_grid = np.zeros(_CROSS_GRID, bool)
+    pos = np.cumsum(kept) - 1                               # kept position of each point
+    for i, j in gaps:                                       # a loop over gaps, not points
+        lo = u[pos[i]] if kept[i] else u[pos[i] % len(u)]
+        hi = u[(pos[j] + (not kept[j])) % len(u)]
+        hi = hi + 1.0 if hi <= lo else hi
+        x = np.where(grid < lo, grid + 1.0, grid)
+        bad_grid |= (x > lo) & (x < hi)
+    k = np.arange(_CROSS_SAMPLES) / _CROSS_SAMPLES
+    fractions = 0.5 * (1.0 - np.cos(np.pi * k))
+    ext = np.r_[cum[:-1], cum[:-1] + length, 2 * length]
+    at = []
+    for s0, s1 in (ends, ends[::-1]):
+        c0, c1 = cum[s0], cum[s1] + (length if s1 <= s0 else 0.0)
+        at.append(np.interp(c0 + fractions * (c1 - c0), ext, np.arange(2 * _CROSS_GRID + 1)))
+    at = np.concatenate(at)
+    uu = np.mod(at / _CROSS_GRID, 1.0)
+    samples = curve(uu)
+    d1 = curve(uu, 1)
+    normal = np.column_stack([d1[:, 1], -d1[:, 0]]) / np.linalg.norm(d1, axis=1)[:, None]
+    other = chord(np.interp(uu, np.r_[u, 1.0], np.r_[u1, 1.0]))
+    spread = np.abs(np.einsum("ij,ij->i", other - samples, normal))
+    bad = (bad_grid[np.floor(at).astype(np.int64) % _CROSS_GRID]
+           | bad_grid[np.ceil(at).astype(np.int64) % _CROSS_GRID])
+    return samples, bad, spread, pts[list(ends)]
+
+
+def _polyline_offsets(poly: np.ndarray, q: np.ndarray):
+    """Signed normal distance (positive outside a counter-clockwise polyline) of points ``q`` from
+    the closed polyline ``poly``, and the index of the nearer end of the nearest segment."""
+    n = len(poly)
+    nearest = cKDTree(poly).query(q)[1]
+    best = np.full(len(q), np.inf)
+    offset = np.zeros(len(q))
+    vertex = nearest.copy()
+    for shift in (-1, 0):                                   # the two segments at the vertex
+        a = (nearest + shift) % n
+        b = (a + 1) % n
+        ab = poly[b] - poly[a]
+        t = np.clip(np.einsum("ij,ij->i", q - poly[a], ab)
+                    / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+        foot = poly[a] + t[:, None] * ab
+        dist = np.linalg.norm(q - foot, axis=1)
+        normal = np.column_stack([ab[:, 1], -ab[:, 0]])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        closer = dist < best
+        best = np.where(closer, dist, best)
+        offset = np.where(closer, np.einsum("ij,ij->i", q - foot, normal), offset)
+        vertex = np.where(closer, np.where(t < 0.5, a, b), vertex)
+    return offset, vertex
+
+
+def _lagrange(heights: np.ndarray, h: float) -> np.ndarray:
+    """Weights of the polynomial through values at ``heights``, evaluated at ``h``."""
+    diff = h - heights
+    w = np.empty(len(heights))
+    for i in range(len(heights)):
+        others = np.delete(np.arange(len(heights)), i)
+        w[i] = np.prod(diff[others] / (heights[i] - heights[others]))
+    return w
+
+
+def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float):
+    """Each point's deviation from its section as predicted by the sections around it.
+
+    ``prepared`` as in :func:`find_outliers`, ``heights`` theirs, ``flags_in`` the in-section
+    stage's flags per section (left out of the neighbours' curves). Returns per section
+    (deviation, threshold, position), each (m,) or None where the section has not
+    :data:`CROSS_SECTIONS` on either side; ``position`` is the foot's sample index (sections'
+    samples correspond by index); and per section the sample index of each of its points on its
+    own samples (None where it has none).
+    """
+    n = len(prepared)
+    seen = [_cross_samples(ordered, gaps, ~flag) if len(ordered) - flag.sum() >= 8 else None
+            for (_, _, ordered, gaps, _), flag in zip(prepared, flags_in, strict=True)]
+    ref = next((x[3] for x in seen if x is not None), None)
+    for k, x in enumerate(seen):  # every section's samples in the same order (by the noses)
+        if x is not None and np.linalg.norm(x[3][0] - ref[0]) > np.linalg.norm(x[3][0] - ref[1]):
+            seen[k] = (*(np.roll(y, -_CROSS_SAMPLES, axis=0) for y in x[:3]), x[3][::-1])
+    # where each section's own points sit along its samples (for comparing sections by place)
+    own = [None if x is None else _polyline_offsets(x[0], prepared[k][2])[1]
+           for k, x in enumerate(seen)]
+    out = []
+    c = CROSS_SECTIONS
+    for s in range(n):
+        near = list(range(s - c, s)) + list(range(s + 1, s + c + 1))
+        if s - c < 0 or s + c >= n or any(seen[k] is None for k in near) or seen[s] is None:
+            out.append(None)
+            continue
+        w = _lagrange(heights[near], heights[s])
+        poly = np.zeros((2 * _CROSS_SAMPLES, 2))
+        bad = np.zeros(2 * _CROSS_SAMPLES, bool)
+        spread = np.zeros(2 * _CROSS_SAMPLES)
+        for wk, k in zip(w, near, strict=True):
+            samples, bad_k, spread_k, _ = seen[k]
+            poly += wk * samples
+            bad |= bad_k
+            spread += abs(wk) * spread_k
+        ordered = prepared[s][2]
+        offset, vertex = _polyline_offsets(poly, ordered)
+        offset = np.where(bad[vertex], np.nan, offset)
+        deviation = offset
+        amplification = np.sqrt(1.0 + np.sum(w**2))
+        threshold = np.maximum.reduce([
+            np.full(len(ordered), CROSS_FLOOR * absolute), np.full(len(ordered), CROSS_NOISE_FACTOR * sigma * amplification),
+            CROSS_MODEL_FACTOR * spread[vertex]])
+        threshold = np.where(np.isfinite(deviation), threshold, np.inf)
+        deviation = np.where(np.isfinite(deviation), deviation, 0.0)
+        out.append((deviation, threshold, vertex))
+    return out, own
+
+
+def _cross_flags(cross, own, inside):
+    """The cross-section stage's outliers: a point beyond its threshold that is the strongest
+    within 2 points in its section and stronger than the adjacent sections' points at the same
+    place (an outlier there bends this section's prediction by 2/3 of its size). ``inside``: per
+    section the in-section ratio ``|deviation| / threshold``."""
+    # an adjacent section's point explains this one if its cross-section ratio is as large, or
+    # its in-section ratio 2/3 as large (its outlier moves this prediction by 2/3 of its size)
+    ratios = []
+    for c, r_in in zip(cross, inside, strict=True):
+        r_in = r_in / CROSS_EXPLAINS
+        ratios.append(r_in if c is None else np.maximum(r_in, np.abs(c[0]) / c[1]))
+    flags = []
+    for s, c in enumerate(cross):
+        if c is None:
+            flags.append(None)
+            continue
+        r = np.abs(c[0]) / c[1]
+        flag = r > 1.0
+        for shift in (1, 2):
+            flag &= (r >= np.roll(r, shift)) & (r >= np.roll(r, -shift))
+        for k in (s - 1, s + 1):
+            if not 0 <= k < len(cross) or own[k] is None:
+                continue
+            order = np.argsort(own[k], kind="stable")
+            place, rk = own[k][order], ratios[k][order]
+            at = np.searchsorted(place, c[2])
+            around = np.stack([rk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
+            flag &= r > around.max(axis=1)
+        flags.append(flag)
+    return flags
+
+
 def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                   noise: float | None = None) -> OutlierReport:
     """Find the gross outliers of every section of a measurement.
@@ -707,18 +940,29 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         prepared.append((s, order, ordered, gaps, _predictions(ordered, gaps)))
     first = [_deviations(v, 0.0, absolute) for *_, v in prepared]
     sigma = _noise_estimate(first) if noise is None else float(noise)
-    outliers = []
+    stage = []
     n_tested = 0
-    for s, order, ordered, gaps, variants in prepared:
+    for _, _, ordered, gaps, variants in prepared:
         d = _deviations(variants, sigma, absolute)
-        flag = _flags(ordered, gaps, d, sigma, absolute)
+        stage.append((d, _flags(ordered, gaps, d, sigma, absolute)))
         n_tested += int(d.testable.sum())
-        threshold = d.threshold(sigma)
+    heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
+    cross, own = _cross_deviations(prepared, heights, [f for _, f in stage], sigma, absolute)
+    inside = [np.where(d.testable, np.abs(d.deviation) / d.threshold(sigma), 0.0)
+              for d, _ in stage]
+    extras = _cross_flags(cross, own, inside)
+    outliers = []
+    for (s, order, *_), (d, flag), c, extra in zip(prepared, stage, cross, extras, strict=True):
+        deviation, threshold = d.deviation, d.threshold(sigma)
+        if extra is not None:
+            deviation = np.where(flag, deviation, c[0])
+            threshold = np.where(flag, threshold, c[1])
+            flag = flag | extra
         for k in np.flatnonzero(flag):
             index = int(order[k])
             outliers.append(Outlier(
                 section_id=int(measurement.section_ids[s]), index=index,
-                row=int(measurement.rows[s][index]), deviation=float(d.deviation[k]),
+                row=int(measurement.rows[s][index]), deviation=float(deviation[k]),
                 threshold=float(threshold[k])))
     outliers.sort(key=lambda o: o.row)
     return OutlierReport(outliers=tuple(outliers), noise=sigma,
