@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bladerepair.compare import _runs_round, _untangled, compare_dir, loft_design_sections
+from bladerepair.compare import _runs_round, compare_dir, loft_design_sections
 from bladerepair.io.measurement import write_design_sections
-from bladerepair.section import Frame
+from bladerepair.section import Frame, _untangled
 from bladerepair.synth import preset
 from test_compare import make_repair_folder  # noqa: I001
 

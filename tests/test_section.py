@@ -645,3 +645,19 @@ def test_fit_is_equivariant_under_rigid_motion_and_row_order(angle, dx, dy, seed
 def test_docstring_examples():
     failures, _ = doctest.testmod(section_module, optionflags=doctest.ELLIPSIS)
     assert failures == 0
+
+
+def test_dense_sections_are_ordered_without_swapped_neighbours():
+    """2000 shuffled points a section of the turbine preset: the order runs round the section
+    point after point (the bitonic tour alone left 2-16 neighbour pairs swapped on the suction
+    side, where it curves strongly in the camber coordinates: a zigzag 0.15 mm off)."""
+    from bladerepair.synth import preset
+
+    blade = preset("turbine")
+    rng = np.random.default_rng(5)
+    for h in blade.heights(5):
+        truth = blade.section(float(h)).point2d(np.arange(2000) / 2000)
+        shuffle = rng.permutation(2000)
+        order = shuffle[order_points(truth[shuffle])]
+        steps = np.mod(np.diff(np.r_[order, order[:1]]), 2000)
+        assert np.all(steps == steps[0]) and steps[0] in (1, 1999)

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from bladerepair.errors import BladeRepairError, InputError
+from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.io.measurement import InputWarning
 from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
 from bladerepair.section import _as_points2, _order, find_gaps
@@ -240,10 +240,13 @@ def _check_defective(measurement, s: int) -> None:
     try:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
             features = _point_features(ordered, gaps, t)
+    except FitError:  # no edge runs with sides between them: no feature either
+        features = None
     except (BladeRepairError, ValueError, np.linalg.LinAlgError):
-        return  # the repair reads the features itself and says what is wrong
-    has_ends = features.le_center is not None and features.te_center is not None
-    if not (has_ends or features.chord_direction is not None
+        return  # the repair says what is wrong
+    if features is None or not (
+            (features.le_center is not None and features.te_center is not None)
+            or features.chord_direction is not None
             or features.max_thickness_direction is not None):
         raise InputError(
             f"{label}: section {sid}: no usable feature on its sound points (neither both edge "

@@ -139,32 +139,7 @@ def _in_order(p3: np.ndarray, frame: Frame) -> np.ndarray:
         return p3
     from bladerepair.section import order_points
 
-    index = order_points(p2)
-    return p3[index[_untangled(p2[index])]]
-
-
-def _untangled(p2: np.ndarray) -> np.ndarray:
-    """Order of the closed polygon p2 with swapped neighbours put back: (b, c) in a-b-c-e becomes
-    a-c-b-e wherever that is shorter. ``order_points`` leaves such pairs on dense sections where
-    a side curves strongly (2-16 pairs a section of 2000 points on the synthetic turbine's
-    suction side), and the interpolating curve zigzags through them (0.15 mm off)."""
-    index = np.arange(len(p2))
-    for _ in range(len(p2)):
-        q = p2[index]
-        a, b, c, e = (np.roll(q, -k, axis=0) for k in range(4))  # a = q[i], b = q[i + 1], ...
-        gain = (np.linalg.norm(a - b, axis=1) + np.linalg.norm(c - e, axis=1)
-                - np.linalg.norm(a - c, axis=1) - np.linalg.norm(b - e, axis=1))
-        scale = float(np.linalg.norm(a - b, axis=1).max())
-        swaps = []  # windows i..i+3 that share no swapped point (round the seam too)
-        for i in np.flatnonzero(gain > 1e-12 * scale):
-            if not swaps or (i - swaps[-1] >= 3 and swaps[0] + len(p2) - i >= 3):
-                swaps.append(int(i))
-        if not swaps:
-            return index
-        for i in swaps:
-            j, k = (i + 1) % len(p2), (i + 2) % len(p2)
-            index[j], index[k] = index[k], index[j]
-    return index
+    return p3[order_points(p2)]
 
 
 def _runs_round(p2: np.ndarray) -> bool:

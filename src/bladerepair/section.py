@@ -556,6 +556,7 @@ def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     index = by_t[_bitonic_tour(t[by_t], d[by_t])]
     if _signed_area(p[index]) < 0:
         index = np.roll(index[::-1], 1)  # keep the first point first
+    index = index[_untangled(p[index])]
     ordered = p[index]
     crossings = _crossings(ordered, skip=[i for i, _ in find_gaps(ordered)])
     if crossings:
@@ -567,6 +568,31 @@ def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             "for its thickness there"
         )
     return index, spine, t[index]
+
+
+def _untangled(p2: np.ndarray) -> np.ndarray:
+    """Order of the closed polygon p2 with swapped neighbours put back: (b, c) in a-b-c-e becomes
+    a-c-b-e wherever that is shorter. The bitonic tour leaves such pairs on dense sections where
+    a side curves strongly in the camber coordinates (2-16 pairs a section of 2000 points on the
+    synthetic turbine's suction side), and the interpolating curve zigzags through them (0.15 mm
+    off)."""
+    index = np.arange(len(p2))
+    for _ in range(len(p2)):
+        q = p2[index]
+        a, b, c, e = (np.roll(q, -k, axis=0) for k in range(4))  # a = q[i], b = q[i + 1], ...
+        gain = (np.linalg.norm(a - b, axis=1) + np.linalg.norm(c - e, axis=1)
+                - np.linalg.norm(a - c, axis=1) - np.linalg.norm(b - e, axis=1))
+        scale = float(np.linalg.norm(a - b, axis=1).max())
+        swaps = []  # windows i..i+3 that share no swapped point (round the seam too)
+        for i in np.flatnonzero(gain > 1e-12 * scale):
+            if not swaps or (i - swaps[-1] >= 3 and swaps[0] + len(p2) - i >= 3):
+                swaps.append(int(i))
+        if not swaps:
+            return index
+        for i in swaps:
+            j, k = (i + 1) % len(p2), (i + 2) % len(p2)
+            index[j], index[k] = index[k], index[j]
+    return index
 
 
 def order_points(points2) -> np.ndarray:
