@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline
 
+from bladerepair._arrays import frozen_copy as _frozen
 from bladerepair.bspline import _evaluate, project_points
 from bladerepair.errors import FitError, InputError
 from bladerepair.section import (
@@ -79,14 +80,6 @@ _MAX_NEIGHBOURS = 3
 # Gauss-Legendre nodes for the area integrals: the integrands (x^2 y' at most) are polynomials of
 # degree 14 on a knot span of the quintic, which 8 nodes integrate exactly.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
-
-
-def _frozen(a) -> np.ndarray | None:
-    if a is None:
-        return None
-    out = np.array(a, dtype=np.float64)
-    out.flags.writeable = False
-    return out
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -61,6 +61,8 @@ from enum import StrEnum
 import numpy as np
 from scipy.interpolate import BSpline
 
+from bladerepair._arrays import as_points2 as _as_points2
+from bladerepair._arrays import frozen_copy as _frozen
 from bladerepair.bspline import (
     control_points,
     project_points,
@@ -103,21 +105,6 @@ _COARSE_TRANSLATION_ITERATIONS = 8
 #: Samples of a curve for its area centroid (Green's theorem on a polygon): the polygon's area and
 #: centroid err by O(h^2) relative; 2000 samples leave ~1e-6 of the chord.
 _CENTROID_SAMPLES = 2000
-
-
-def _frozen(array) -> np.ndarray:
-    a = np.array(array, dtype=np.float64)
-    a.flags.writeable = False
-    return a
-
-
-def _as_points2(points, name: str) -> np.ndarray:
-    a = np.asarray(points, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise InputError(f"{name} must have shape (N, 2), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name} contains NaN or infinite values")
-    return a
 
 
 def rotation_matrix(angle: float) -> np.ndarray:

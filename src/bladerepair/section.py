@@ -15,6 +15,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from bladerepair._arrays import as_points2 as _as_points2
+from bladerepair._arrays import frozen as _frozen
 from bladerepair.bspline import (
     Projection,
     _clamped_piece,
@@ -63,11 +65,6 @@ def _unit3(vector, name: str) -> np.ndarray:
         raise ValueError(f"{name} must not be the zero vector")
     v = v / largest  # scaled first, so that squaring cannot overflow
     return v / np.linalg.norm(v)
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -289,16 +286,6 @@ _GAP_WINDOW = 4
 #: shorter than the sides'.
 _GAP_NOSE_FACTOR = 0.5
 _GAP_NOSE_TURN = 2 * np.pi / 3
-
-
-def _as_points2(points, name: str) -> np.ndarray:
-    """``points`` as a finite float64 (N, 2) array; InputError naming ``name`` otherwise."""
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise InputError(f"{name} must have shape (N, 2), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise InputError(f"{name} contains NaN or infinite values")
-    return p
 
 
 def _signed_area(p: np.ndarray) -> float:

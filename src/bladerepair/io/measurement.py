@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from bladerepair._arrays import frozen as _frozen
 from bladerepair.errors import InputError
 from bladerepair.io.atomic import atomic_write
 from bladerepair.section import Frame
@@ -88,11 +89,6 @@ class InputWarning(UserWarning):
 
 
 # --- the measurement ---------------------------------------------------------------------------
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True, slots=True, eq=False)
