@@ -90,8 +90,10 @@ Before the cross-section stage, on the same draws: harsh 96 / 96 / 80, 64 / 63 /
 (an edge, the in-section stage, before as well) was flagged in the 13 183 points of the clean
 blades at each noise level. In the sparse case 26 / 26 / 25 clean points were flagged in 78 558
 (15 / 14 / 16 within 3 points of a planted one; before 20 / 19 / 21 and 15 / 14 / 16): a few
-at the same place as a planted outlier in an adjacent section. CPU time: 59-85 ms per 6-12
-section blade (before 49-60 ms), 0.41 s for 40 sections of the paper's density (before 0.20 s).
+at the same place as a planted outlier in an adjacent section. CPU time (warm caches, best of 5,
+the shared machine): 18-56 ms per 6-12 section blade, 0.12-0.13 s for 40 sections of the paper's
+density (0.22-0.25 s before the stages were batched over sections, measured alongside; the
+section ordering, cached and shared with the repair, not included).
 
 References
 ----------
@@ -286,16 +288,21 @@ def _drop_column(idx: np.ndarray, count: np.ndarray, col: int):
 # --- one prediction -----------------------------------------------------------------------------
 
 
-def _cubic_deviation(q: np.ndarray, qi: np.ndarray, window: np.ndarray, steps: np.ndarray,
-                     x0: np.ndarray):
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Length of 2-vectors along the last axis: ``np.linalg.norm(v, axis=-1)``, the same sums,
+    without a reduction over an axis of 2."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
+def _cubic_deviation(pts: np.ndarray, qi: np.ndarray, steps: np.ndarray, x0: np.ndarray):
     """Signed normal distance of the tested points from the cubics in chord length through their
     windows, all rows at once.
 
-    ``q`` (m, 2) the section's points, ``qi`` (R, 2) the tested points, ``window`` (R, 4)
-    unwrapped indices into ``q`` in order along the polygon, ``steps`` (R, 3) the chords between
-    consecutive window points, ``x0`` (R,) the tested point's parameter estimate relative to the
-    first window point. Returns deviation (R,), amplification (R,), the window parameters t (R, 4),
-    the foot parameter (R,) and the prediction's weights on the window points (R, 4).
+    ``pts`` (R, 4, 2) each row's window points in order along the polygon, ``qi`` (R, 2) the
+    tested points, ``steps`` (R, 3) the chords between consecutive window points, ``x0`` (R,) the
+    tested point's parameter estimate relative to the first window point. Returns deviation (R,),
+    amplification (R,), the window parameters t (R, 4) and the foot parameter (R,).
     """
     r = len(qi)
     t = np.concatenate([np.zeros((r, 1)), np.cumsum(steps, axis=1)], axis=1)
@@ -306,100 +313,120 @@ def _cubic_deviation(q: np.ndarray, qi: np.ndarray, window: np.ndarray, steps: n
     bad = ~np.isfinite(vander).all(axis=(1, 2)) | (np.abs(np.linalg.det(vander)) < 1e-14)
     vander[bad] = np.eye(_WINDOW)                          # not used (its row is not ok)
     inverse = np.linalg.inv(vander)                        # interpolation: exactly 4 points
-    coef = inverse @ q[window % len(q)]                    # (R, 4, 2) monomial coefficients
+    coef = inverse @ pts                                   # (R, 4, 2) monomial coefficients
     x = x0 / scale
 
-    def basis(x, nu):
-        if nu == 0:
-            return x[:, None] ** powers
-        if nu == 1:
-            return powers * x[:, None] ** np.maximum(powers - 1, 0)
-        return powers * (powers - 1) * x[:, None] ** np.maximum(powers - 2, 0)
+    one, zero = np.ones(r), np.zeros(r)
+
+    def basis(x):  # the monomials and their first two derivatives at x, (R, 4) each
+        x2 = x * x
+        return (np.stack([one, x, x2, x**3], axis=1), np.stack([zero, one, 2.0 * x, 3.0 * x2], axis=1),
+                np.stack([zero, zero, 2.0 * one, 6.0 * x], axis=1))
 
     for _ in range(6):  # Newton on |c(x) - qi|^2 from the estimate: the foot of qi on the cubic
-        c0, c1, c2 = (np.einsum("ij,ijk->ik", basis(x, nu), coef) for nu in (0, 1, 2))
+        c0, c1, c2 = (np.einsum("ij,ijk->ik", b, coef) for b in basis(x))
         res = c0 - qi
         grad = np.einsum("ij,ij->i", res, c1)
         hess = np.einsum("ij,ij->i", c1, c1) + np.einsum("ij,ij->i", res, c2)
         step = np.where(hess > 0, grad / np.where(hess > 0, hess, 1.0), 0.0)
         x = np.clip(x - step, -0.5, 1.5)                   # extrapolation by half the span at most
-    b0 = basis(x, 0)
+    b0, b1, _ = basis(x)
     c0 = np.einsum("ij,ijk->ik", b0, coef)
-    c1 = np.einsum("ij,ijk->ik", basis(x, 1), coef)
+    c1 = np.einsum("ij,ijk->ik", b1, coef)
     normal = np.stack([c1[:, 1], -c1[:, 0]], axis=1)      # outward for a counter-clockwise section
-    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+    normal /= np.maximum(_norm(normal), 1e-300)[:, None]
     deviation = np.where(bad, np.nan, np.einsum("ij,ij->i", qi - c0, normal))
     weights = np.einsum("ij,ijk->ik", b0, inverse)
     amplification = np.sqrt(1.0 + np.sum(weights**2, axis=1))
-    return deviation, amplification, t, x * scale, weights
+    return deviation, amplification, t, x * scale
 
 
-def _best_window(q, tested, before, after, n_before, n_after, wide=False):
-    """The preferred regular window of each tested point and its prediction.
+def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=False,
+                 same=None):
+    """The preferred regular window of each tested point and its prediction, for rows of any
+    number of sections at once.
 
-    ``tested`` (R,) indices into ``q`` of the tested points; ``before``/``after`` (R, reach) their
-    neighbours (unwrapped), ``n_before``/``n_after`` (R,) how many exist. Returns a dict of (R,)
-    arrays: deviation, amplification, allowance (E_turn + E_jump, mm), floor (the window's factor
-    f), regular, balanced (the 2 + 2 window), ok (a window of 4 exists), window, weights.
+    ``q`` (N, 2) the ordered points of every section, one after the other; ``start``/``size``
+    (R,) where each row's section begins in ``q`` and its point count; ``tested`` (R,) the tested
+    point's index in its section; ``before``/``after`` (R, reach) its neighbours (unwrapped, in
+    its section), ``n_before``/``n_after`` (R,) how many exist. Returns a dict of (R,) arrays:
+    deviation, amplification, allowance (E_turn + E_jump, mm), floor (the window's factor f),
+    regular, balanced (the 2 + 2 window), ok (a window of 4 exists). ``same`` (R,), optional: a
+    row computing the same point (itself for the rows it points to), whose result a row with the
+    same chosen window takes.
     """
-    m = len(q)
     i = tested
-    qi = q[i]
-    windows, oks, x0s, per_steps = [], [], [], []
-    for a in _SHAPES:                                      # five shapes, each for every row
+    qi = q[start + i]
+    n_rows = len(i)
+    # the shapes in order of preference, each for the rows without a regular window yet (most
+    # rows stop at the first); entries (row, shape) in shape order
+    entries = {key: [] for key in ("row", "shape", "window", "pts", "seg", "steps", "x0", "ok",
+                                   "regular")}
+    todo = np.arange(n_rows)
+    for s, a in enumerate(_SHAPES):
+        if not todo.size:
+            break
         b = _WINDOW - a
-        oks.append((n_before >= a) & (n_after >= b))
-        cols = [before[:, c] for c in range(a - 1, -1, -1)] + [after[:, c] for c in range(b)]
-        window = np.stack(cols, axis=1)                     # (R, 4), along the polygon
-        steps = np.linalg.norm(np.diff(q[window % m], axis=1), axis=2)
-        with np.errstate(invalid="ignore", divide="ignore"):  # rows without such a window
-            per_step = steps / np.diff(window, axis=1)
+        ti = i[todo]
+        window = np.concatenate([before[todo, a - 1::-1] if a else before[todo, :0],
+                                 after[todo, :b]], axis=1)  # (T, 4), along the polygon
+        ok = (n_before[todo] >= a) & (n_after[todo] >= b)
+        pts = q[start[todo, None] + window % size[todo, None]]
+        seg = np.diff(pts, axis=1)
+        steps = _norm(seg)
+        qt = qi[todo]
         # the tested point's parameter: between its window neighbours (or one step outside); its
         # own steps join the spacing test (an outlier changes them by ~ d^2 / h only), so that a
         # spacing jump hidden in the step across it is seen
-        old_settings = np.seterr(invalid="ignore", divide="ignore")
-        if 0 < a < _WINDOW:
-            dl = np.linalg.norm(qi - q[window[:, a - 1] % m], axis=1)
-            dr = np.linalg.norm(qi - q[window[:, a] % m], axis=1)
-            t_left = np.cumsum(steps, axis=1)[:, a - 2] if a > 1 else np.zeros(len(i))
-            x0 = t_left + steps[:, a - 1] * dl / np.maximum(dl + dr, 1e-300)
-            own = np.stack([dl / (i - window[:, a - 1]), dr / (window[:, a] - i)], axis=1)
-            per_step = np.delete(per_step, a - 1, axis=1)
-        elif a == 0:
-            dn = np.linalg.norm(qi - q[window[:, 0] % m], axis=1)
-            x0 = -dn
-            own = (dn / (window[:, 0] - i))[:, None]
-        else:
-            dn = np.linalg.norm(qi - q[window[:, -1] % m], axis=1)
-            x0 = steps.sum(axis=1) + dn
-            own = (dn / (i - window[:, -1]))[:, None]
-        np.seterr(**old_settings)
-        windows.append(window)
-        x0s.append(x0)
-        per_steps.append(np.concatenate([per_step, own], axis=1))
-    n_shapes = len(_SHAPES)
-    n_rows = len(i)
-    window = np.concatenate(windows)                        # (S R, 4): every shape at once
-    ok = np.concatenate(oks)
-    per_step = np.concatenate(per_steps)
-    regular = ok & (per_step.max(axis=1) <= SPACING_RATIO * per_step.min(axis=1))
+        with np.errstate(invalid="ignore", divide="ignore"):  # rows without such a window
+            per_step = steps / np.diff(window, axis=1)
+            if 0 < a < _WINDOW:
+                dl = _norm(qt - pts[:, a - 1])
+                dr = _norm(qt - pts[:, a])
+                t_left = np.cumsum(steps, axis=1)[:, a - 2] if a > 1 else np.zeros(len(todo))
+                x0 = t_left + steps[:, a - 1] * dl / np.maximum(dl + dr, 1e-300)
+                own_l = dl / (ti - window[:, a - 1])
+                own_r = dr / (window[:, a] - ti)
+                rest = np.delete(per_step, a - 1, axis=1)
+                lo = np.minimum(np.minimum(rest.min(axis=1), own_l), own_r)
+                hi = np.maximum(np.maximum(rest.max(axis=1), own_l), own_r)
+            else:
+                end = 0 if a == 0 else _WINDOW - 1
+                dn = _norm(qt - pts[:, end])
+                x0 = -dn if a == 0 else steps.sum(axis=1) + dn
+                own = dn / (window[:, 0] - ti) if a == 0 else dn / (ti - window[:, -1])
+                lo = np.minimum(per_step.min(axis=1), own)
+                hi = np.maximum(per_step.max(axis=1), own)
+        regular = ok & (hi <= SPACING_RATIO * lo)
+        for key, value in (("row", todo), ("shape", np.full(len(todo), s)), ("window", window),
+                           ("pts", pts), ("seg", seg), ("steps", steps), ("x0", x0), ("ok", ok),
+                           ("regular", regular)):
+            entries[key].append(value)
+        todo = todo[~regular]
+    e = {key: np.concatenate(value) for key, value in entries.items()}
     # Fit only what is used: each row's first regular shape in order of preference, or, for a
     # row without one, every shape that exists (the first that fits is the fallback).
-    good = regular.reshape(n_shapes, n_rows)
-    has_good = good.any(axis=0)
-    first_good = np.argmax(good, axis=0)
-    shape_index = np.repeat(np.arange(n_shapes), n_rows)
-    row_index = np.tile(np.arange(n_rows), n_shapes)
-    fit = np.where(has_good[row_index], shape_index == first_good[row_index], ok)
+    has_good = np.zeros(n_rows, bool)
+    has_good[e["row"][e["regular"]]] = True
+    fit = np.where(has_good[e["row"]], e["regular"], e["ok"])
+    # a row whose window is that of its ``same`` row (a variant leaving out a neighbour the
+    # window does not use) has that row's prediction: fitted once
+    copy = np.zeros(n_rows, bool)
+    if same is not None:
+        good_rows = e["row"][e["regular"]]
+        first_good = np.full(n_rows, -1)
+        first_good[good_rows] = e["shape"][e["regular"]]
+        picked_window = np.zeros((n_rows, _WINDOW), dtype=np.int64)
+        picked_window[good_rows] = e["window"][e["regular"]]
+        copy = (has_good & has_good[same] & (first_good == first_good[same])
+                & (same != np.arange(n_rows)) & (picked_window == picked_window[same]).all(axis=1))
+        fit &= ~copy[e["row"]]
     sel = np.flatnonzero(fit)
-    window = window[sel]
-    pts = q[window % m]
-    seg = np.diff(pts, axis=1)
-    steps = np.linalg.norm(seg, axis=2)
-    span = np.diff(window, axis=1).astype(np.float64)      # index steps each chord spans
+    rows_sel = e["row"][sel]
+    window, pts, seg, steps = (e[key][sel] for key in ("window", "pts", "seg", "steps"))
+    span = np.diff(window, axis=1).astype(np.float64)     # index steps each chord spans
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        deviation, amplification, t, xf, weights = _cubic_deviation(
-            q, qi[row_index[sel]], window, steps, np.concatenate(x0s)[sel])
+        deviation, amplification, t, xf = _cubic_deviation(pts, qi[rows_sel], steps, e["x0"][sel])
         h = steps.sum(axis=1) / np.maximum(window[:, -1] - window[:, 0], 1)
         node = np.prod(np.abs(t - xf[:, None]), axis=1) / h**4
         heading = np.arctan2(seg[..., 1], seg[..., 0])
@@ -412,34 +439,30 @@ def _best_window(q, tested, before, after, n_before, n_after, wide=False):
         # interpolation is covered by the allowances, which grow with the node product
         floor = np.maximum(node / 4.0, 1.0)
         if wide:  # a window skipping suspects: an interpolation is covered by the allowances
-            one_sided = (window[:, 0] > i[row_index[sel]]) | (window[:, -1] < i[row_index[sel]])
+            one_sided = (window[:, 0] > i[rows_sel]) | (window[:, -1] < i[rows_sel])
             floor = np.where(one_sided, floor, 1.0)
     allowance = e_turn + e_jump
-    valid = np.isfinite(deviation) & np.isfinite(allowance) & np.isfinite(floor)
-    # per row: the fitted shape of highest preference that gave a finite result
-    order = np.lexsort((shape_index[sel][valid], row_index[sel][valid]))
-    rows_valid = row_index[sel][valid][order]
-    first = np.r_[True, rows_valid[1:] != rows_valid[:-1]]
-    chosen = np.flatnonzero(valid)[order][first]           # into the fitted arrays
-    rows = rows_valid[first]
+    valid = np.flatnonzero(np.isfinite(deviation) & np.isfinite(allowance) & np.isfinite(floor))
+    # per row: the fitted shape of highest preference that gave a finite result (``sel`` runs
+    # shape by shape, so it is the row's first valid entry)
+    rows, first = np.unique(rows_sel[valid], return_index=True)
+    chosen = valid[first]                                  # into the fitted arrays
     out = {
         "deviation": np.zeros(n_rows), "amplification": np.ones(n_rows),
-        "allowance": np.zeros(n_rows), "floor": np.ones(n_rows),
-        "window": np.zeros((n_rows, _WINDOW), dtype=np.int64),
-        "weights": np.zeros((n_rows, _WINDOW)), "ok": np.zeros(n_rows, bool),
+        "allowance": np.zeros(n_rows), "floor": np.ones(n_rows), "ok": np.zeros(n_rows, bool),
+        "regular": np.zeros(n_rows, bool), "balanced": np.zeros(n_rows, bool),
     }
     for key, value in (("deviation", deviation), ("amplification", amplification),
-                       ("allowance", allowance), ("floor", floor), ("window", window % m),
-                       ("weights", weights)):
+                       ("allowance", allowance), ("floor", floor)):
         out[key][rows] = value[chosen]
     out["ok"][rows] = True
-    picked = shape_index[sel][chosen]
-    regular_row = np.zeros(n_rows, bool)
-    regular_row[rows] = regular[sel][chosen]
-    out["regular"] = regular_row
-    balanced = np.zeros(n_rows, bool)
-    balanced[rows] = regular[sel][chosen] & (picked == 0)
-    out["balanced"] = balanced
+    picked = e["shape"][sel][chosen]
+    reg = e["regular"][sel][chosen]
+    out["regular"][rows] = reg
+    out["balanced"][rows] = reg & (picked == 0)
+    if copy.any():
+        for value in out.values():
+            value[copy] = value[same[copy]]
     return out
 
 
@@ -489,25 +512,46 @@ class SectionDeviations:
                                   self.allowance]) + self.irregular
 
 
-def _predictions(ordered: np.ndarray, gaps, kept=None):
-    """The base prediction and the leave-two-out variants of every ordered point, all in one
-    batch, from the ``kept`` points only (default all); each variant records which neighbour it
-    leaves out (``dropped``, an index into ``ordered``, -1 if none)."""
-    m = len(ordered)
-    before, after, n_before, n_after = _side_neighbours(m, gaps, _REACH, kept)
-    sets = [(before, after, n_before, n_after, np.full(m, -1))]
-    for col in range(_LEAVE_OUT):
-        b2, nb2 = _drop_column(before, n_before, col)
-        sets.append((b2, after, nb2, n_after, np.where(n_before > col, before[:, col] % m, -1)))
-        a2, na2 = _drop_column(after, n_after, col)
-        sets.append((before, a2, n_before, na2, np.where(n_after > col, after[:, col] % m, -1)))
-    stacked = [np.concatenate([x[k] for x in sets]) for k in range(5)]
-    tested = np.tile(np.arange(m), len(sets))
-    out = _best_window(ordered, tested, *stacked[:4], wide=kept is not None)
+def _predictions(sections, wide: bool = False):
+    """The base prediction and the leave-two-out variants of every ordered point of every section,
+    all in one batch.
+
+    ``sections``: (ordered, gaps, kept) each, the predictions from the ``kept`` points only (None:
+    all); ``wide`` as in :func:`_best_window`. Returns the variants, each a dict of (N,) arrays over
+    the sections' points one after the other; each records which neighbour it leaves out
+    (``dropped``, an index into those N points, -1 if none).
+    """
+    sizes = np.array([len(o) for o, _, _ in sections], dtype=np.int64)
+    offsets = np.r_[0, np.cumsum(sizes)[:-1]]
+    n_sets = 1 + 2 * _LEAVE_OUT
+    per_set = [[[] for _ in range(5)] for _ in range(n_sets)]
+    for (ordered, gaps, kept), o in zip(sections, offsets, strict=True):
+        m = len(ordered)
+        before, after, n_before, n_after = _side_neighbours(m, gaps, _REACH, kept)
+        sets = [(before, after, n_before, n_after, np.full(m, -1))]
+        for col in range(_LEAVE_OUT):
+            b2, nb2 = _drop_column(before, n_before, col)
+            sets.append((b2, after, nb2, n_after,
+                         np.where(n_before > col, o + before[:, col] % m, -1)))
+            a2, na2 = _drop_column(after, n_after, col)
+            sets.append((before, a2, n_before, na2,
+                         np.where(n_after > col, o + after[:, col] % m, -1)))
+        for v, x in enumerate(sets):
+            for k in range(5):
+                per_set[v][k].append(x[k])
+    stacked = [np.concatenate([a for v in range(n_sets) for a in per_set[v][k]])
+               for k in range(5)]
+    n = int(sizes.sum())
+    start = np.repeat(offsets, sizes)
+    size = np.repeat(sizes, sizes)
+    tested = np.arange(n) - start
+    out = _best_window(np.concatenate([o for o, _, _ in sections]), np.tile(start, n_sets),
+                       np.tile(size, n_sets), np.tile(tested, n_sets), *stacked[:4], wide=wide,
+                       same=np.tile(np.arange(n), n_sets))
     variants = []
-    for v in range(len(sets)):
-        part = {key: value[v * m:(v + 1) * m] for key, value in out.items()}
-        part["dropped"] = stacked[4][v * m:(v + 1) * m]
+    for v in range(n_sets):
+        part = {key: value[v * n:(v + 1) * n] for key, value in out.items()}
+        part["dropped"] = stacked[4][v * n:(v + 1) * n]
         variants.append(part)
     return variants
 
@@ -583,7 +627,7 @@ def section_deviations(ordered, *, gaps=None, noise: float = 0.0,
         raise ValueError(f"ordered must have shape (m, 2) with m >= {_WINDOW + 1}, got {q.shape}")
     if gaps is None:
         gaps = find_gaps(q)
-    return _deviations(_predictions(q, list(gaps)), float(noise), float(absolute))
+    return _deviations(_predictions([(q, list(gaps), None)]), float(noise), float(absolute))
 
 
 # --- the measurement ---------------------------------------------------------------------------
@@ -681,10 +725,27 @@ def _runs_of(mask: np.ndarray) -> np.ndarray:
     return np.roll(length, start)
 
 
-def _flags(ordered, gaps, d: SectionDeviations, sigma: float, absolute: float) -> np.ndarray:
-    """The outliers of one section: the strongest candidate of each neighbourhood (pass 1);
+def _cyclic(start: np.ndarray, size: np.ndarray, shift: int) -> np.ndarray:
+    """(N,) int: for points of sections one after the other (each point's section ``start`` and
+    ``size``), the index of the point ``shift`` steps on round its own section."""
+    local = np.arange(len(start)) - start
+    return start + (local + shift) % size
+
+
+def _split(d: SectionDeviations, bounds) -> list:
+    """Per section (``bounds``: start, stop each), the section's part of ``d``."""
+    fields = SectionDeviations.__slots__
+    return [SectionDeviations(**{f: getattr(d, f)[a:b] for f in fields}) for a, b in bounds]
+
+
+def _flags(sections, d: SectionDeviations, threshold: np.ndarray, start, size, sigma: float,
+           absolute: float) -> list:
+    """The outliers of each section: the strongest candidate of each neighbourhood (pass 1);
     inside a cluster of suspects, the points that deviate from their non-suspect neighbours
     (pass 2), or pass 1's pick unless it lies within half its threshold of them.
+
+    ``sections`` (ordered, gaps) each, ``d`` and ``threshold`` over their points one after the
+    other (each point's section ``start`` and ``size``). Returns per section (m,) bool.
 
     An isolated outlier makes 3 suspects in a row (itself and the two neighbours it pulls by 2/3
     of its size); two or three outliers within 2 points of each other make 4 or more, and there
@@ -695,33 +756,48 @@ def _flags(ordered, gaps, d: SectionDeviations, sigma: float, absolute: float) -
     ratio = np.where(d.testable, d.excess, 0.0)
     flag = ratio > 1.0
     for shift in (1, 2):
-        flag &= (ratio >= np.roll(ratio, shift)) & (ratio >= np.roll(ratio, -shift))
-    suspect = d.testable & (np.abs(d.deviation) > SUSPECT_FRACTION * d.threshold(sigma))
-    cluster = _runs_of(suspect) >= 4
-    if cluster.any():
-        d2 = _deviations(_predictions(ordered, gaps, kept=~suspect), sigma, absolute)
-        # pass 1's pick stands unless its non-suspect neighbours clear it: its deviation from
-        # them under half its pass-1 threshold (the clean point between two outliers)
-        cleared = np.abs(d2.deviation) < 0.5 * d.threshold(sigma)
-        again = d2.testable & ((d2.excess > 1.0) | (flag & ~cleared))
-        flag = np.where(cluster, again, flag)
-    return flag
+        flag &= ((ratio >= ratio[_cyclic(start, size, -shift)])
+                 & (ratio >= ratio[_cyclic(start, size, shift)]))
+    suspect = d.testable & (np.abs(d.deviation) > SUSPECT_FRACTION * threshold)
+    bounds = _bounds([len(o) for o, _ in sections])
+    flags = [flag[a:b] for a, b in bounds]
+    again = []                                              # (section, its cluster)
+    for k, (a, b) in enumerate(bounds):
+        if suspect[a:b].sum() >= 4:
+            cluster = _runs_of(suspect[a:b]) >= 4
+            if cluster.any():
+                again.append((k, cluster))
+    if again:
+        d2 = _split(_deviations(_predictions(
+            [(*sections[k], ~suspect[slice(*bounds[k])]) for k, _ in again], wide=True),
+            sigma, absolute), _bounds([len(sections[k][0]) for k, _ in again]))
+        for (k, cluster), e in zip(again, d2, strict=True):
+            # pass 1's pick stands unless its non-suspect neighbours clear it: its deviation from
+            # them under half its pass-1 threshold (the clean point between two outliers)
+            cleared = np.abs(e.deviation) < 0.5 * threshold[slice(*bounds[k])]
+            retest = e.testable & ((e.excess > 1.0) | (flags[k] & ~cleared))
+            flags[k] = np.where(cluster, retest, flags[k])
+    return flags
 
 
-def _noise_estimate(per_section) -> float:
+def _bounds(sizes) -> list:
+    """(start, stop) of consecutive parts of the given sizes."""
+    stops = np.cumsum(sizes, dtype=np.int64)
+    return [(int(b - m), int(b)) for m, b in zip(sizes, stops, strict=True)]
+
+
+def _noise_estimate(d: SectionDeviations, start, size) -> float:
     """Probe noise (mm): 1.4826 x the median absolute deviation of ``deviation / amplification``
     over the balanced (2 + 2) windows, leaving out every point within 2 of one that the noise-free
     test flags (an outlier pulls its neighbours' deviations by up to 2/3 of its size, and a file
-    with many outliers would otherwise raise the noise estimate and hide them)."""
-    z = []
-    for d in per_section:
-        suspect = d.testable & (d.excess > 1.0)
-        near = np.zeros(len(suspect), bool)
-        for shift in range(-2, 3):
-            near |= np.roll(suspect, shift)
-        use = d.testable & d.balanced & ~near
-        z.append(d.deviation[use] / d.amplification[use])
-    z = np.concatenate(z) if z else np.zeros(0)
+    with many outliers would otherwise raise the noise estimate and hide them). ``d`` over the
+    points of every section, each point's section ``start`` and ``size``."""
+    suspect = d.testable & (d.excess > 1.0)
+    near = np.zeros(len(suspect), bool)
+    for shift in range(-2, 3):
+        near |= suspect[_cyclic(start, size, shift)]
+    use = d.testable & d.balanced & ~near
+    z = d.deviation[use] / d.amplification[use]
     if z.size < 8:
         return 0.0
     return float(1.4826 * np.median(np.abs(z - np.median(z))))
@@ -747,11 +823,12 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
     chord = bspline.interpolate_closed(p, u1)
     grid = np.arange(_CROSS_GRID) / _CROSS_GRID
     pts = curve(grid)
-    a = int(np.argmax(np.linalg.norm(p - p.mean(axis=0), axis=1)))   # an end of the chord
-    b = int(np.argmax(np.linalg.norm(p - p[a], axis=1)))              # the other end
+    a = int(np.argmax(_norm(p - p.mean(axis=0))))                    # an end of the chord
+    b = int(np.argmax(_norm(p - p[a])))                               # the other end
     along = pts @ (p[b] - p[a])
     ends = (int(np.argmin(along)), int(np.argmax(along)))
-    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1))]
+    cum = np.zeros(_CROSS_GRID + 1)
+    np.cumsum(_norm(np.diff(np.vstack([pts, pts[:1]]), axis=0)), out=cum[1:])
     length = cum[-1]
     bad_grid = np.zeros(_CROSS_GRID, bool)
     pos = np.cumsum(kept) - 1                               # kept position of each point
@@ -772,7 +849,7 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
     uu = np.mod(at / _CROSS_GRID, 1.0)
     samples = curve(uu)
     d1 = curve(uu, 1)
-    normal = np.column_stack([d1[:, 1], -d1[:, 0]]) / np.linalg.norm(d1, axis=1)[:, None]
+    normal = np.column_stack([d1[:, 1], -d1[:, 0]]) / _norm(d1)[:, None]
     other = chord(np.interp(uu, np.r_[u, 1.0], np.r_[u1, 1.0]))
     spread = np.abs(np.einsum("ij,ij->i", other - samples, normal))
     bad = (bad_grid[np.floor(at).astype(np.int64) % _CROSS_GRID]
@@ -780,29 +857,44 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
     return samples, bad, spread, pts[list(ends)]
 
 
-def _polyline_offsets(poly: np.ndarray, q: np.ndarray):
-    """Signed normal distance (positive outside a counter-clockwise polyline) of points ``q`` from
-    the closed polyline ``poly``, and the index of the nearer end of the nearest segment."""
-    n = len(poly)
-    nearest = cKDTree(poly).query(q)[1]
+def _polyline_offsets(polys, qs):
+    """Signed normal distance (positive outside a counter-clockwise polyline) of points from a
+    closed polyline, and the index of the nearer end of the nearest segment, for pairs of
+    polylines ``polys`` and point sets ``qs`` at once (one tree: each set sees only its own
+    polyline). Returns a list of (offset, vertex), (len(q),) each."""
+    sizes = np.array([len(p) for p in polys], dtype=np.int64)
+    counts = np.array([len(q) for q in qs], dtype=np.int64)
+    poly, q = np.concatenate(polys), np.concatenate(qs)
+    # a third coordinate apart by more than any distance within a pair keeps the pairs apart;
+    # within a pair it adds exactly 0 to the squared distances
+    lo, hi = np.minimum(poly.min(axis=0), q.min(axis=0)), np.maximum(poly.max(axis=0), q.max(axis=0))
+    apart = 4.0 * float(np.max(hi - lo)) + 1.0
+    tag = np.arange(len(polys)) * apart
+    tree = cKDTree(np.column_stack([poly, np.repeat(tag, sizes)]), balanced_tree=False,
+                   compact_nodes=False)                     # quicker to build, the same answers
+    start = np.repeat(np.r_[0, np.cumsum(sizes)[:-1]], counts)
+    n = np.repeat(sizes, counts)
+    nearest = tree.query(np.column_stack([q, np.repeat(tag, counts)]))[1] - start
     best = np.full(len(q), np.inf)
     offset = np.zeros(len(q))
     vertex = nearest.copy()
     for shift in (-1, 0):                                   # the two segments at the vertex
         a = (nearest + shift) % n
         b = (a + 1) % n
-        ab = poly[b] - poly[a]
-        t = np.clip(np.einsum("ij,ij->i", q - poly[a], ab)
+        pa = poly[start + a]
+        ab = poly[start + b] - pa
+        t = np.clip(np.einsum("ij,ij->i", q - pa, ab)
                     / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
-        foot = poly[a] + t[:, None] * ab
-        dist = np.linalg.norm(q - foot, axis=1)
+        foot = pa + t[:, None] * ab
+        dist = _norm(q - foot)
         normal = np.column_stack([ab[:, 1], -ab[:, 0]])
-        normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+        normal /= np.maximum(_norm(normal), 1e-300)[:, None]
         closer = dist < best
         best = np.where(closer, dist, best)
         offset = np.where(closer, np.einsum("ij,ij->i", q - foot, normal), offset)
         vertex = np.where(closer, np.where(t < 0.5, a, b), vertex)
-    return offset, vertex
+    ends = np.cumsum(counts)
+    return [(offset[e - c:e], vertex[e - c:e]) for c, e in zip(counts, ends, strict=True)]
 
 
 def _lagrange(heights: np.ndarray, h: float) -> np.ndarray:
@@ -827,20 +919,19 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
     """
     n = len(prepared)
     seen = [_cross_samples(ordered, gaps, ~flag) if len(ordered) - flag.sum() >= 8 else None
-            for (_, _, ordered, gaps, _), flag in zip(prepared, flags_in, strict=True)]
+            for (_, _, ordered, gaps), flag in zip(prepared, flags_in, strict=True)]
     ref = next((x[3] for x in seen if x is not None), None)
     for k, x in enumerate(seen):  # every section's samples in the same order (by the noses)
         if x is not None and np.linalg.norm(x[3][0] - ref[0]) > np.linalg.norm(x[3][0] - ref[1]):
             seen[k] = (*(np.roll(y, -_CROSS_SAMPLES, axis=0) for y in x[:3]), x[3][::-1])
-    # where each section's own points sit along its samples (for comparing sections by place)
-    own = [None if x is None else _polyline_offsets(x[0], prepared[k][2])[1]
-           for k, x in enumerate(seen)]
-    out = []
+    # where each section's own points sit along its samples (for comparing sections by place),
+    # and each section's offsets from its prediction: one batch of polyline offsets
+    mine = [k for k, x in enumerate(seen) if x is not None]
+    predicted = []                                          # (s, prediction, weights)
     c = CROSS_SECTIONS
     for s in range(n):
         near = list(range(s - c, s)) + list(range(s + 1, s + c + 1))
         if s - c < 0 or s + c >= n or any(seen[k] is None for k in near) or seen[s] is None:
-            out.append(None)
             continue
         w = _lagrange(heights[near], heights[s])
         poly = np.zeros((2 * _CROSS_SAMPLES, 2))
@@ -851,17 +942,25 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
             poly += wk * samples
             bad |= bad_k
             spread += abs(wk) * spread_k
-        ordered = prepared[s][2]
-        offset, vertex = _polyline_offsets(poly, ordered)
-        offset = np.where(bad[vertex], np.nan, offset)
-        deviation = offset
+        predicted.append((s, (poly, bad, spread), w))
+    offsets = _polyline_offsets([seen[k][0] for k in mine] + [x[1][0] for x in predicted],
+                                [prepared[k][2] for k in mine]
+                                + [prepared[s][2] for s, *_ in predicted]) if mine else []
+    own = [None] * n
+    for k, (_, vertex) in zip(mine, offsets, strict=False):
+        own[k] = vertex
+    out = [None] * n
+    for (s, (_, bad, spread), w), (offset, vertex) in zip(predicted, offsets[len(mine):],
+                                                         strict=True):
+        m = len(offset)
+        deviation = np.where(bad[vertex], np.nan, offset)
         amplification = np.sqrt(1.0 + np.sum(w**2))
         threshold = np.maximum.reduce([
-            np.full(len(ordered), CROSS_FLOOR * absolute), np.full(len(ordered), CROSS_NOISE_FACTOR * sigma * amplification),
+            np.full(m, CROSS_FLOOR * absolute), np.full(m, CROSS_NOISE_FACTOR * sigma * amplification),
             CROSS_MODEL_FACTOR * spread[vertex]])
         threshold = np.where(np.isfinite(deviation), threshold, np.inf)
         deviation = np.where(np.isfinite(deviation), deviation, 0.0)
-        out.append((deviation, threshold, vertex))
+        out[s] = (deviation, threshold, vertex)
     return out, own
 
 
@@ -917,7 +1016,9 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     Notes
     -----
     Sections are ordered as the repair orders them; a section that cannot be ordered is skipped
-    here (the repair then says why). One loop over sections; every point of a section at once.
+    here (the repair then says why). Each stage runs on every point of every section at once
+    (one batch of predictions for all sections, one tree for all polyline offsets); only the
+    ordering and each section's two closed quintics of the cross-section stage are per section.
     """
     frame = measurement.frame
     prepared = []
@@ -937,33 +1038,44 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         # turns the outline by > 120 degrees) fires on an outlier at a small edge, which would
         # cut the windows there and hide it.
         gaps = [] if measurement.status[s] == "intact" else find_gaps(ordered)
-        prepared.append((s, order, ordered, gaps, _predictions(ordered, gaps)))
-    first = [_deviations(v, 0.0, absolute) for *_, v in prepared]
-    sigma = _noise_estimate(first) if noise is None else float(noise)
-    stage = []
-    n_tested = 0
-    for _, _, ordered, gaps, variants in prepared:
-        d = _deviations(variants, sigma, absolute)
-        stage.append((d, _flags(ordered, gaps, d, sigma, absolute)))
-        n_tested += int(d.testable.sum())
+        prepared.append((s, order, ordered, gaps))
+    if not prepared:
+        return OutlierReport(outliers=(), noise=0.0 if noise is None else float(noise),
+                             n_points=int(measurement.n_points), n_tested=0,
+                             untested_sections=tuple(untested))
+    # the in-section stage: every point of every section in one batch
+    sizes = [len(ordered) for _, _, ordered, _ in prepared]
+    bounds = _bounds(sizes)
+    start = np.repeat([a for a, _ in bounds], sizes)
+    size = np.repeat(sizes, sizes)
+    variants = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared])
+    if noise is None:
+        sigma = _noise_estimate(_deviations(variants, 0.0, absolute), start, size)
+    else:
+        sigma = float(noise)
+    d = _deviations(variants, sigma, absolute)
+    threshold = d.threshold(sigma)
+    flags = _flags([(ordered, gaps) for _, _, ordered, gaps in prepared], d, threshold, start,
+                   size, sigma, absolute)
+    n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
-    cross, own = _cross_deviations(prepared, heights, [f for _, f in stage], sigma, absolute)
-    inside = [np.where(d.testable, np.abs(d.deviation) / d.threshold(sigma), 0.0)
-              for d, _ in stage]
-    extras = _cross_flags(cross, own, inside)
+    cross, own = _cross_deviations(prepared, heights, flags, sigma, absolute)
+    inside = np.where(d.testable, np.abs(d.deviation) / threshold, 0.0)
+    extras = _cross_flags(cross, own, [inside[a:b] for a, b in bounds])
     outliers = []
-    for (s, order, *_), (d, flag), c, extra in zip(prepared, stage, cross, extras, strict=True):
-        deviation, threshold = d.deviation, d.threshold(sigma)
+    for (s, order, *_), (a, b), flag, c, extra in zip(prepared, bounds, flags, cross, extras,
+                                                       strict=True):
+        deviation, limit = d.deviation[a:b], threshold[a:b]
         if extra is not None:
             deviation = np.where(flag, deviation, c[0])
-            threshold = np.where(flag, threshold, c[1])
+            limit = np.where(flag, limit, c[1])
             flag = flag | extra
         for k in np.flatnonzero(flag):
             index = int(order[k])
             outliers.append(Outlier(
                 section_id=int(measurement.section_ids[s]), index=index,
                 row=int(measurement.rows[s][index]), deviation=float(deviation[k]),
-                threshold=float(threshold[k])))
+                threshold=float(limit[k])))
     outliers.sort(key=lambda o: o.row)
     return OutlierReport(outliers=tuple(outliers), noise=sigma,
                          n_points=int(measurement.n_points), n_tested=n_tested,

@@ -234,7 +234,8 @@ def _cards(summary: dict, error: dict | None) -> str:
     unc = [r.get("uncertainty") for r in rows if r.get("uncertainty") is not None]
     if unc:
         cards.append(_card("repair uncertainty", f"{max(unc) * 1000:.2f} µm",
-                           "largest up/down disagreement"))
+                           "estimated gap error (hold-out miss of the fill, or the "
+                           "up/down disagreement of the chains)"))
     if error:
         rep = error.get("repaired") or {}
         if rep.get("max") is not None:
