@@ -236,9 +236,13 @@ def atomic_write_json(
     TypeError
         If ``obj`` holds something JSON cannot represent (a NumPy array, say).
     """
-    text = (json.dumps(obj, allow_nan=False, ensure_ascii=False) if indent is None
-            else _dumps_indented(obj, " " * indent, "")) + "\n"
+    text = (_LEAF(obj) if indent is None else _dumps_indented(obj, " " * indent, "")) + "\n"
     atomic_write_text(path, text, protected=protected)
+
+
+#: One strict encoder for every leaf: ``json.dumps`` with arguments builds a new encoder per
+#: call, which was most of the cost of a document of many small lists.
+_LEAF = json.JSONEncoder(allow_nan=False, ensure_ascii=False).encode
 
 
 def _dumps_indented(obj: Any, step: str, at: str) -> str:
@@ -247,14 +251,14 @@ def _dumps_indented(obj: Any, step: str, at: str) -> str:
     encoder is pure Python: 0.16 s for the sections.json of a 40-section blade, now 0.02 s)."""
     if isinstance(obj, dict) and obj:
         inner = at + step
-        items = (f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_dumps_indented(v, step, inner)}"
+        items = (f"{inner}{_LEAF(str(k))}: {_dumps_indented(v, step, inner)}"
                  for k, v in obj.items())
         return "{\n" + ",\n".join(items) + f"\n{at}}}"
     if isinstance(obj, (list, tuple)) and obj and any(_holds_dict(v) for v in obj):
         inner = at + step
         return ("[\n" + ",\n".join(inner + _dumps_indented(v, step, inner) for v in obj)
                 + f"\n{at}]")
-    return json.dumps(obj, allow_nan=False, ensure_ascii=False)
+    return _LEAF(obj)
 
 
 def _holds_dict(obj: Any) -> bool:
