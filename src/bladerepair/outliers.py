@@ -70,6 +70,18 @@ predictor is good, hence the regular windows and the allowances.
    noise-free sections (µm): 2 + 2 within 6-46 of the section at edges, 20-95 at joins, 14-97 on
    sides (largest, turbine with jittered positions); 1 + 1 or one-sided extrapolation from 2
    sections 120-740 at the fan's edges, so those are not used.
+6. **Sections that cover the place.** In a band of defective sections the adjacent sections
+   have their gaps at nearly the same place, so the points at a section's gap ends have the
+   prediction's nearest sample in an adjacent section's gap (untested) or in the step next to it
+   (the quintic's worst stretch, a wide spread there). Such a point is predicted instead from the
+   nearest :data:`CROSS_SECTIONS` sections on either side whose curves cover its place (not
+   within a step of a gap of theirs), the same cubic in height (uneven heights: the Lagrange
+   weights) and threshold (the amplification and spread of that prediction; the sections next
+   to the point in it are the ones that may explain it); of two tests the tighter threshold is
+   used. A section without two such sections on either side (a band at the root or tip) is left
+   to the in-section stage: extrapolation in height is poor. Measured on clean blades (the bench's
+   and 40 sections with 4 and 10 defective): noise-free within 5.4 µm (the fan), at 5 µm noise
+   at most 0.40 of the threshold.
 
 Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
 12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
@@ -81,19 +93,23 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
 
                           harsh                 sparse
     side                  96 / 96 / 80 %        99 / 99 / 93 %
-    edge                  67 / 66 / 54 %        75 / 75 / 61 %
+    edge                  70 / 70 / 60 %        76 / 76 / 64 %
     edge/side join        37 / 34 / 14 %        54 / 54 / 32 %
-    gap end                6 /  6 /  6 %        20 / 20 / 13 %
+    gap end                6 /  6 /  6 %        97 / 97 / 40 %
 
-Before the cross-section stage, on the same draws: harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 /
-10, 0 / 0 / 0 %; sparse 98 / 97 / 91, 59 / 59 / 48, 33 / 33 / 16, 0 / 0 / 0 %. One clean point
-(an edge, the in-section stage, before as well) was flagged in the 13 183 points of the clean
-blades at each noise level. In the sparse case 26 / 26 / 25 clean points were flagged in 78 558
-(15 / 14 / 16 within 3 points of a planted one; before 20 / 19 / 21 and 15 / 14 / 16): a few
-at the same place as a planted outlier in an adjacent section. CPU time (warm caches, best of 5,
-the shared machine): 18-56 ms per 6-12 section blade, 0.12-0.13 s for 40 sections of the paper's
-density (0.22-0.25 s before the stages were batched over sections, measured alongside; the
-section ordering, cached and shared with the repair, not included).
+Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
+now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
+1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
+section's outliers there widen the spread of the covering sections (thresholds 40-115 µm).
+Before the cross-section stage (steps 5-6): harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 / 10,
+0 / 0 / 0 %; sparse 98 / 97 / 91, 59 / 59 / 48, 33 / 33 / 16, 0 / 0 / 0 %. One clean point (an
+edge, the in-section stage) was flagged in the 13 183 points of the clean blades at each noise
+level. In the sparse case 25 / 25 / 25 clean points were flagged in 78 558 (15 / 14 / 16
+within 3 points of a planted one; without step 6 25 / 26 / 25): a few at the same place as a
+planted outlier in an adjacent section. CPU time (warm caches, best of 20, interleaved with
+the code without step 6, the shared machine): 0.12 s for 40 sections of the paper's density,
+step 6 adding 5-11 ms (0.22-0.25 s before the stages were batched over sections; the section
+ordering, cached and shared with the repair, not included).
 
 References
 ----------
@@ -179,6 +195,9 @@ CROSS_MODEL_FACTOR = 3.0
 #: prediction is 2/3): the point is not flagged.
 CROSS_EXPLAINS = 2.0 / 3.0
 
+#: Samples on either side of a place that a covering section's samples must cover too (step 6).
+_FALLBACK_MARGIN = 3
+
 #: Samples per side (nose to nose) of a section seen by its neighbours, and the grid for its
 #: arc length.
 _CROSS_SAMPLES = 400
@@ -196,18 +215,18 @@ _LEAVE_OUT = 3
 #: in the clean blades (of 13 183), outliers found / planted by where they were (harsh case) and
 #: the sparse case.
 MEASURED: dict = {
-    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (434, 648),
-            "edge/side join": (324, 880), "gap end": (1, 16), "clean neighbour flagged": 64,
-            "sparse": {"side": (177, 179), "edge": (123, 165), "edge/side join": (89, 166),
-                       "gap end": (6, 30), "clean flagged": 26}},
-    0.002: {"false_positives": 1, "side": (2818, 2939), "edge": (430, 648),
-            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 72,
-            "sparse": {"side": (177, 179), "edge": (123, 165), "edge/side join": (90, 166),
-                       "gap end": (6, 30), "clean flagged": 26}},
-    0.005: {"false_positives": 1, "side": (2362, 2939), "edge": (350, 648),
-            "edge/side join": (123, 880), "gap end": (1, 16), "clean neighbour flagged": 61,
-            "sparse": {"side": (166, 179), "edge": (101, 165), "edge/side join": (53, 166),
-                       "gap end": (4, 30), "clean flagged": 25}},
+    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (453, 648),
+            "edge/side join": (324, 880), "gap end": (1, 16), "clean neighbour flagged": 66,
+            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (89, 166),
+                       "gap end": (29, 30), "clean flagged": 25}},
+    0.002: {"false_positives": 1, "side": (2818, 2939), "edge": (452, 648),
+            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 74,
+            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (90, 166),
+                       "gap end": (29, 30), "clean flagged": 25}},
+    0.005: {"false_positives": 1, "side": (2360, 2939), "edge": (391, 648),
+            "edge/side join": (124, 880), "gap end": (1, 16), "clean neighbour flagged": 61,
+            "sparse": {"side": (166, 179), "edge": (106, 165), "edge/side join": (53, 166),
+                       "gap end": (12, 30), "clean flagged": 25}},
 }
 
 
@@ -813,7 +832,8 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
 
     Returns samples (2F, 2), ``bad`` (2F,) (inside a gap), ``spread`` (2F,) (the normal distance
     to the chord-length quintic through the same points, the interpolation's uncertainty between
-    its points), and the two noses (2, 2).
+    its points), the two noses (2, 2), and ``near`` (2F,) (inside a gap or the step on either side
+    of it: step 6).
     """
     idx = np.flatnonzero(kept)
     p = q[idx]
@@ -831,13 +851,15 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
     np.cumsum(_norm(np.diff(np.vstack([pts, pts[:1]]), axis=0)), out=cum[1:])
     length = cum[-1]
     bad_grid = np.zeros(_CROSS_GRID, bool)
+    near_grid = np.zeros(_CROSS_GRID, bool)
     pos = np.cumsum(kept) - 1                               # kept position of each point
     for i, j in gaps:                                       # a loop over gaps, not points
-        lo = u[pos[i]] if kept[i] else u[pos[i] % len(u)]
-        hi = u[(pos[j] + (not kept[j])) % len(u)]
-        hi = hi + 1.0 if hi <= lo else hi
-        x = np.where(grid < lo, grid + 1.0, grid)
-        bad_grid |= (x > lo) & (x < hi)
+        a, b = pos[i] % len(u), (pos[j] + (not kept[j])) % len(u)
+        for lo, hi, mask in ((u[a], u[b], bad_grid),
+                             (u[(a - 1) % len(u)], u[(b + 1) % len(u)], near_grid)):
+            hi = hi + 1.0 if hi <= lo else hi
+            x = np.where(grid < lo, grid + 1.0, grid)
+            mask |= (x > lo) & (x < hi)
     k = np.arange(_CROSS_SAMPLES) / _CROSS_SAMPLES
     fractions = 0.5 * (1.0 - np.cos(np.pi * k))
     ext = np.r_[cum[:-1], cum[:-1] + length, 2 * length]
@@ -852,9 +874,10 @@ def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
     normal = np.column_stack([d1[:, 1], -d1[:, 0]]) / _norm(d1)[:, None]
     other = chord(np.interp(uu, np.r_[u, 1.0], np.r_[u1, 1.0]))
     spread = np.abs(np.einsum("ij,ij->i", other - samples, normal))
-    bad = (bad_grid[np.floor(at).astype(np.int64) % _CROSS_GRID]
-           | bad_grid[np.ceil(at).astype(np.int64) % _CROSS_GRID])
-    return samples, bad, spread, pts[list(ends)]
+    lo = np.floor(at).astype(np.int64) % _CROSS_GRID
+    hi = np.ceil(at).astype(np.int64) % _CROSS_GRID
+    bad = bad_grid[lo] | bad_grid[hi]
+    return samples, bad, spread, pts[list(ends)], near_grid[lo] | near_grid[hi]
 
 
 def _polyline_offsets(polys, qs):
@@ -907,15 +930,96 @@ def _lagrange(heights: np.ndarray, h: float) -> np.ndarray:
     return w
 
 
+def _fallback_sets(cover, s: int, at: np.ndarray):
+    """For points of section ``s`` at samples ``at``, the nearest :data:`CROSS_SECTIONS` sections
+    on either side whose samples cover that place (``cover`` (n, 2F) bool). Returns (len(at),
+    2 c) int, in height order, and (len(at),) bool: which points have them."""
+    c = CROSS_SECTIONS
+    sets, ok = [], np.ones(len(at), bool)
+    for ks in (np.arange(s - 1, -1, -1), np.arange(s + 1, len(cover))):
+        if len(ks) < c:
+            return np.zeros((len(at), 2 * c), np.int64), np.zeros(len(at), bool)
+        hits = cover[ks][:, at]                              # (len(ks), len(at)), nearest first
+        rank = np.cumsum(hits, axis=0)
+        ok &= rank[-1] >= c
+        sets.append(np.stack([ks[np.argmax(hits & (rank == r), axis=0)]
+                              for r in range(1, c + 1)], axis=1))
+    below, above = sets
+    return np.concatenate([below[:, ::-1], above], axis=1), ok
+
+
+def _fallback(seen, own, points, heights, untested, sigma: float, absolute: float):
+    """Step 6: the cross-section test of the points that the adjacent sections leave untested or
+    test poorly (the nearest sample of their prediction in or next to an adjacent section's gap):
+    each point predicted from the nearest :data:`CROSS_SECTIONS` sections on either side that
+    cover its place, the same cubic in height (uneven spacing: the Lagrange weights).
+
+    ``seen``/``own`` as in :func:`_cross_deviations`, ``points`` each section's ordered points,
+    ``untested`` per section (m,) bool (the points to test) or None. Returns per section None or
+    (deviation, threshold, vertex, nearest (m, 2): the sections next to it in the prediction),
+    over all its points, an infinite threshold where the point is not tested here.
+    """
+    n = len(seen)
+    c = CROSS_SECTIONS
+    cover = np.zeros((n, 2 * _CROSS_SAMPLES), bool)
+    for k, x in enumerate(seen):
+        if x is not None:
+            bad = x[4].copy()
+            for shift in range(1, _FALLBACK_MARGIN + 1):
+                bad |= np.roll(x[4], shift) | np.roll(x[4], -shift)
+            cover[k] = ~bad
+    jobs = []                                               # (section, its points, sections)
+    for s, need in enumerate(untested):
+        if need is None or own[s] is None or not need.any():
+            continue
+        idx = np.flatnonzero(need)
+        sets, ok = _fallback_sets(cover, s, own[s][idx])
+        idx, sets = idx[ok], sets[ok]
+        if len(idx):
+            keys, which = np.unique(sets, axis=0, return_inverse=True)
+            for g, key in enumerate(keys):
+                jobs.append((s, idx[which.ravel() == g], key))
+    out = [None] * n
+    if not jobs:
+        return out
+    preds = []
+    for s, _, key in jobs:
+        w = _lagrange(heights[key], heights[s])
+        poly = np.einsum("k,kjd->jd", w, np.array([seen[k][0] for k in key]))
+        bad = np.logical_or.reduce([seen[k][1] for k in key])
+        spread = np.einsum("k,kj->j", np.abs(w), np.array([seen[k][2] for k in key]))
+        preds.append((poly, bad, spread, w))
+    offsets = _polyline_offsets([x[0] for x in preds], [points[s][idx] for s, idx, _ in jobs])
+    for (s, idx, key), (_, bad, spread, w), (offset, vertex) in zip(jobs, preds, offsets,
+                                                                     strict=True):
+        if out[s] is None:
+            m = len(untested[s])
+            out[s] = (np.zeros(m), np.full(m, np.inf), np.zeros(m, np.int64),
+                      np.full((m, 2), -1, np.int64))
+        deviation, threshold, where, nearest = out[s]
+        good = ~bad[vertex]
+        amplification = np.sqrt(1.0 + np.sum(w**2))
+        limit = np.maximum.reduce([
+            np.full(len(idx), CROSS_FLOOR * absolute),
+            np.full(len(idx), CROSS_NOISE_FACTOR * sigma * amplification),
+            CROSS_MODEL_FACTOR * spread[vertex]])
+        deviation[idx] = np.where(good, offset, 0.0)
+        threshold[idx] = np.where(good, limit, np.inf)
+        where[idx] = vertex
+        nearest[idx] = key[[c - 1, c]]
+    return out
+
+
 def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float):
     """Each point's deviation from its section as predicted by the sections around it.
 
     ``prepared`` as in :func:`find_outliers`, ``heights`` theirs, ``flags_in`` the in-section
     stage's flags per section (left out of the neighbours' curves). Returns per section
-    (deviation, threshold, position), each (m,) or None where the section has not
-    :data:`CROSS_SECTIONS` on either side; ``position`` is the foot's sample index (sections'
-    samples correspond by index); and per section the sample index of each of its points on its
-    own samples (None where it has none).
+    (deviation, threshold, position, nearest), each (m,) or None where the section is not tested
+    (an infinite threshold for a point not tested); ``position`` is the foot's sample index
+    (sections' samples correspond by index), ``nearest`` (m, 2) the sections next to the point in
+    its prediction (the adjacent ones, or those of :func:`_fallback`); and per section the sample
+    index of each of its points on its own samples (None where it has none).
     """
     n = len(prepared)
     seen = [_cross_samples(ordered, gaps, ~flag) if len(ordered) - flag.sum() >= 8 else None
@@ -923,7 +1027,8 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
     ref = next((x[3] for x in seen if x is not None), None)
     for k, x in enumerate(seen):  # every section's samples in the same order (by the noses)
         if x is not None and np.linalg.norm(x[3][0] - ref[0]) > np.linalg.norm(x[3][0] - ref[1]):
-            seen[k] = (*(np.roll(y, -_CROSS_SAMPLES, axis=0) for y in x[:3]), x[3][::-1])
+            seen[k] = (*(np.roll(y, -_CROSS_SAMPLES, axis=0) for y in x[:3]), x[3][::-1],
+                       np.roll(x[4], -_CROSS_SAMPLES))
     # where each section's own points sit along its samples (for comparing sections by place),
     # and each section's offsets from its prediction: one batch of polyline offsets
     mine = [k for k, x in enumerate(seen) if x is not None]
@@ -936,13 +1041,15 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
         w = _lagrange(heights[near], heights[s])
         poly = np.zeros((2 * _CROSS_SAMPLES, 2))
         bad = np.zeros(2 * _CROSS_SAMPLES, bool)
+        by_gap = np.zeros(2 * _CROSS_SAMPLES, bool)
         spread = np.zeros(2 * _CROSS_SAMPLES)
         for wk, k in zip(w, near, strict=True):
-            samples, bad_k, spread_k, _ = seen[k]
+            samples, bad_k, spread_k, _, near_k = seen[k]
             poly += wk * samples
             bad |= bad_k
+            by_gap |= near_k
             spread += abs(wk) * spread_k
-        predicted.append((s, (poly, bad, spread), w))
+        predicted.append((s, (poly, bad, spread, by_gap), w))
     offsets = _polyline_offsets([seen[k][0] for k in mine] + [x[1][0] for x in predicted],
                                 [prepared[k][2] for k in mine]
                                 + [prepared[s][2] for s, *_ in predicted]) if mine else []
@@ -950,8 +1057,10 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
     for k, (_, vertex) in zip(mine, offsets, strict=False):
         own[k] = vertex
     out = [None] * n
-    for (s, (_, bad, spread), w), (offset, vertex) in zip(predicted, offsets[len(mine):],
-                                                         strict=True):
+    untested = [None if x is None else np.ones(len(x), bool) for x in own]
+    for (s, (_, bad, spread, by_gap), w), (offset, vertex) in zip(predicted, offsets[len(mine):],
+                                                                 strict=True):
+        untested[s] = by_gap[vertex]
         m = len(offset)
         deviation = np.where(bad[vertex], np.nan, offset)
         amplification = np.sqrt(1.0 + np.sum(w**2))
@@ -960,7 +1069,19 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
             CROSS_MODEL_FACTOR * spread[vertex]])
         threshold = np.where(np.isfinite(deviation), threshold, np.inf)
         deviation = np.where(np.isfinite(deviation), deviation, 0.0)
-        out[s] = (deviation, threshold, vertex)
+        out[s] = (deviation, threshold, vertex, np.tile([s - 1, s + 1], (m, 1)))
+    # step 6: the points at or next to an adjacent section's gap, from the sections that cover
+    # the place
+    extra = _fallback(seen, own, [x[2] for x in prepared], heights, untested, sigma, absolute)
+    for s, e in enumerate(extra):
+        if e is None:
+            continue
+        if out[s] is None:
+            out[s] = e
+        else:
+            use = e[1] < out[s][1]                      # the tighter test of the two
+            out[s] = tuple(np.where(use[:, None] if a.ndim == 2 else use, b, a)
+                           for a, b in zip(out[s], e, strict=True))
     return out, own
 
 
@@ -976,7 +1097,7 @@ def _cross_flags(cross, own, inside):
         r_in = r_in / CROSS_EXPLAINS
         ratios.append(r_in if c is None else np.maximum(r_in, np.abs(c[0]) / c[1]))
     flags = []
-    for s, c in enumerate(cross):
+    for c in cross:
         if c is None:
             flags.append(None)
             continue
@@ -984,14 +1105,16 @@ def _cross_flags(cross, own, inside):
         flag = r > 1.0
         for shift in (1, 2):
             flag &= (r >= np.roll(r, shift)) & (r >= np.roll(r, -shift))
-        for k in (s - 1, s + 1):
-            if not 0 <= k < len(cross) or own[k] is None:
-                continue
-            order = np.argsort(own[k], kind="stable")
-            place, rk = own[k][order], ratios[k][order]
-            at = np.searchsorted(place, c[2])
-            around = np.stack([rk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
-            flag &= r > around.max(axis=1)
+        for col in range(c[3].shape[1]):
+            for k in np.unique(c[3][:, col]):
+                if not 0 <= k < len(cross) or own[k] is None:
+                    continue
+                rows = c[3][:, col] == k
+                order = np.argsort(own[k], kind="stable")
+                place, rk = own[k][order], ratios[k][order]
+                at = np.searchsorted(place, c[2][rows])
+                around = np.stack([rk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
+                flag[rows] &= r[rows] > around.max(axis=1)
         flags.append(flag)
     return flags
 
