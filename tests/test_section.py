@@ -661,3 +661,19 @@ def test_dense_sections_are_ordered_without_swapped_neighbours():
         order = shuffle[order_points(truth[shuffle])]
         steps = np.mod(np.diff(np.r_[order, order[:1]]), 2000)
         assert np.all(steps == steps[0]) and steps[0] in (1, 1999)
+
+
+def test_an_edge_probed_by_three_points_in_a_line_does_not_stop_the_fit():
+    """50 points evenly spread in the design's own parameter leave the compressor's thin edges 2-3
+    points: the edge circle's Gauss-Newton normal equations were singular (a LinAlgError out of
+    fit_section); now the edge has no radius and the section is fitted."""
+    from bladerepair.section import fit_circle
+    from bladerepair.synth import preset
+
+    blade = preset("compressor")
+    for h in blade.heights(10):
+        pts = blade.section(float(h)).point2d(np.linspace(0, 1, 50, endpoint=False))
+        sec = fit_section(pts, height=float(h))
+        assert np.abs(bspline.project_points(sec.curve, pts).distance).max() < 1e-9
+    with pytest.raises(FitError, match="collinear"):
+        fit_circle(np.array([[0.0, 0.0], [1.0, 1e-13], [2.0, 0.0]]))

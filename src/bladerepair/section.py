@@ -766,7 +766,12 @@ def fit_circle(points) -> Circle:
         dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
         res = dist - r
         np.divide(rel, -dist[:, None], out=jac[:, :2])
-        step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))  # 3x3 normal equations
+        try:
+            step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))  # 3x3 normal equations
+        except np.linalg.LinAlgError:  # 3 points all but collinear: no circle to speak of
+            raise FitError("cannot fit a circle: the points are (nearly) collinear") from None
+        if not np.all(np.isfinite(step)):
+            raise FitError("cannot fit a circle: the points are (nearly) collinear")
         c = c + step[:2]
         r += float(step[2])
         if np.abs(step).max() < 1e-13 * max(r, 1.0):
@@ -1433,11 +1438,22 @@ def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed) -> Edge:
     return best
 
 
+def _edge_shape_or_none(points) -> Circle | Ellipse | None:
+    """:func:`edge_shape`, or None where no conic fits (an edge probed with 3 points all but in
+    a line: the split goes on without its radius)."""
+    try:
+        return edge_shape(points)
+    except FitError:
+        return None
+
+
 def _edge_radius(ordered: np.ndarray, edge: Edge, shape=None) -> float | None:
     if not edge.sampled:
         return None
     if shape is None:
-        shape = edge_shape(ordered[edge.indices(len(ordered))])
+        shape = _edge_shape_or_none(ordered[edge.indices(len(ordered))])
+    if shape is None:
+        return None
     return shape.radius if isinstance(shape, Circle) else _across(shape, ordered[edge.tip % len(ordered)])
 
 
@@ -1456,7 +1472,7 @@ def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float
     depth = _EDGE_MAX_DEPTH * (t.max() - t.min())
     allowed = (t <= t.min() + depth, t >= t.max() - depth)
     edges = [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
-    shapes = [edge_shape(ordered[e.indices(m)]) if e.sampled else None for e in edges]
+    shapes = [_edge_shape_or_none(ordered[e.indices(m)]) if e.sampled else None for e in edges]
     radii = [_edge_radius(ordered, e, shape) for e, shape in zip(edges, shapes, strict=True)]
     if leading_edge_near is not None:
         near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
