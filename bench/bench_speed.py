@@ -188,8 +188,11 @@ def one_pass(case, work: Path, out: Path, *, memory: bool, extras: bool, first: 
     after each stage. ``extras``: also the pipeline target ``run_repair(surface=False,
     report=False)`` and, in the ``first`` pass only, the whole compare (design CSV included) and
     the compare with figures."""
+    from bladerepair import section as section_module
     from bladerepair.compare import compare_dir, load_design
     from bladerepair.io.cad import write_iges, write_step, write_stl
+
+    section_module._ORDER_CACHE.clear()  # every pass orders its sections, as a fresh run does
     from bladerepair.io.measurement import read_measurements
     from bladerepair.io.sections import sections_document, write_json, write_sections_csv
     from bladerepair.pipeline import run_repair, write_measured_points

@@ -117,6 +117,9 @@ def make_case(folder: Path, name: str = "compressor", n_sections: int = 40,
 
 
 def run_once(path: Path, out: Path, clock: StageClock | None = None) -> dict:
+    from bladerepair import section as section_module
+
+    section_module._ORDER_CACHE.clear()  # order the sections again, as a fresh run does
     t = {}
     c0 = time.process_time()
     m = read_measurements(path)

@@ -353,8 +353,10 @@ def _camber_coordinates(p: np.ndarray, spine: np.ndarray) -> tuple[np.ndarray, n
     tangent = seg / length[:, None]
     cum = np.concatenate([[0.0], np.cumsum(length)])
     k = len(seg)
-    # the nearest polyline node, then the segments either side of it
-    _, node = cKDTree(spine).query(p)
+    # the nearest polyline node (by brute force: 96 nodes, faster than building a tree), then
+    # the segments either side of it
+    node = np.argmin((p[:, None, 0] - spine[None, :, 0]) ** 2
+                     + (p[:, None, 1] - spine[None, :, 1]) ** 2, axis=1)
     cand = np.stack([np.clip(node - 1, 0, k - 1), np.clip(node, 0, k - 1)], axis=1)  # (N, 2)
     rel = p[:, None, :] - spine[cand]
     w = np.einsum("nij,nij->ni", rel, seg[cand]) / length[cand] ** 2
@@ -382,16 +384,24 @@ def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarra
     edges = np.linspace(0.0, total, n_slabs + 1)
     slab = np.clip(np.searchsorted(edges, t[inside], side="right") - 1, 0, n_slabs - 1)
     ds = d[inside]
-    dmax = np.full(n_slabs, -np.inf)
-    dmin = np.full(n_slabs, np.inf)
-    np.maximum.at(dmax, slab, ds)
-    np.minimum.at(dmin, slab, ds)
+    # per slab, from the offsets sorted by (slab, offset): the extremes are each run's ends and
+    # the widest gap between two offsets the largest step inside a run
     count = np.bincount(slab, minlength=n_slabs)
     order = np.lexsort((ds, slab))
     so, do = slab[order], ds[order]
+    dmax = np.full(n_slabs, -np.inf)
+    dmin = np.full(n_slabs, np.inf)
+    if len(so):
+        first = np.flatnonzero(np.r_[True, so[1:] != so[:-1]])
+        last = np.r_[first[1:] - 1, len(so) - 1]
+        dmin[so[first]] = do[first]
+        dmax[so[first]] = do[last]
     same = so[1:] == so[:-1]
     widest = np.zeros(n_slabs)
-    np.maximum.at(widest, so[1:][same], np.diff(do)[same])
+    if same.any():
+        step = np.where(same, np.diff(do), 0.0)  # 0 between runs: offsets' gaps are >= 0
+        starts = np.flatnonzero(np.r_[True, so[1:-1] != so[:-2]]) if len(so) > 2 else np.r_[0]
+        widest[so[starts]] = np.maximum.reduceat(step, starts)
     ok = count >= 2
     ok[[0, -1]] = False  # the nose slabs cut the edges obliquely; the ends are fixed anyway
     ok &= (count < 3) | (widest >= 0.5 * np.where(ok, dmax - dmin, 0.0))
