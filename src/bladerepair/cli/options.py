@@ -50,10 +50,14 @@ def add_repair_options(parser: argparse.ArgumentParser, *, every_file: bool = Fa
                         help="points per section in sections.csv (default 400)")
     parser.add_argument("--deform", choices=[m.value for m in DeformMode],
                         default=DEFAULT_MODE.value,
-                        help=f"deformation mode (default {DEFAULT_MODE.value}; see README)")
+                        help=f"deformation mode of the register-and-deform chains (default "
+                        f"{DEFAULT_MODE.value}; see README): bands at the tip or root, --one-way, "
+                        "and a band whose gap fill fails; a band between intact sections is "
+                        "filled from their height trend")
     parser.add_argument("--one-way", action="store_true",
-                        help="repair each defective band from the section below it only, with no "
-                        "downward pass and no uncertainty estimate")
+                        help="repair each defective band from the section below it only (the "
+                        "paper's register-and-deform chain), not from the height trend of the "
+                        "intact sections on both sides; no uncertainty estimate")
     parser.add_argument("--stack-axis", default="0,0,1", metavar="X,Y,Z",
                         help=f"stacking axis{every}: sections are planes normal to it "
                         "(default 0,0,1)")
