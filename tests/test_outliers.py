@@ -247,8 +247,43 @@ def test_outliers_at_gap_ends_inside_a_band_of_defective_sections_are_found(name
 def test_clean_blades_with_a_band_of_defective_sections_have_no_outliers(name, sections):
     # in the middle and at the tip (no sections above the band: those are not predicted in
     # height); seed 2 at 5 µm is left out: the in-section stage flags an edge point of the fan's
-    # last section there (module notes), before the band's stage as well
+    # last section there (module notes), which has no cross-section prediction to clear it
     for noise in (0.002, 0.005):
         for seed in range(2):
             sim = _simulate_band(name, sections=sections, noise=noise, seed=seed)
             assert find_outliers(_as_measurement(sim)).outliers == ()
+
+
+def _fan_40(noise: float = 0.005, seed: int = 0):
+    """40 sections of the fan at the paper's density, sections 16-25 defective (the repair's
+    case), at 5 µm noise: its 9-point elliptical edges are 80-190 µm off the in-section cubic."""
+    blade = preset("fan")
+    heights = blade.heights(40)
+    width = blade.section(float(heights[20])).part_length("pressure") / 3.5
+    defect = Defect("pressure", 0.5, width, sections=(16, 25))
+    return measure(blade, heights, points_per_part="density", defect=defect, noise=noise,
+                   rng=seed)
+
+
+def test_the_other_sections_clear_a_clean_edge_point():
+    # the in-section stage flags point 3 of section 35 (an edge point, 0.18 mm off its local
+    # cubic); the sections around it predict it within 1 µm: cleared, and kept in its section's
+    # curve, so that sections 34 and 36 are not flagged in turn (module notes, step 7)
+    sim = _fan_40()
+    assert find_outliers(_as_measurement(sim)).outliers == ()
+
+
+def test_outliers_at_the_fans_edges_are_still_found():
+    # on the fan's edges (sections 20 and 35, by the point that is cleared in 35) an outlier is
+    # found in the direction that adds to the in-section cubic's own error there, and alone: the
+    # clean points of sections 34-36 are no longer flagged with it (they were, before step 7)
+    sim = _fan_40()
+    first = {s: int(sim.rows(s)[0]) for s in (20, 35)}
+    planted = [(20, 1, +1), (20, 0, -1), (35, 0, +1), (35, 0, -1), (35, 28, +1), (35, 33, -1)]
+    missed = []
+    for section, index, sign in planted:
+        row = first[section] + index
+        report = find_outliers(_as_measurement(sim, _plant(sim, {row: sign * OUTLIER})))
+        if report.rows != (row + 2,):
+            missed.append((section, index, sign, report.rows))
+    assert missed == []

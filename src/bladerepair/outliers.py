@@ -82,6 +82,21 @@ predictor is good, hence the regular windows and the allowances.
    to the in-section stage: extrapolation in height is poor. Measured on clean blades (the bench's
    and 40 sections with 4 and 10 defective): noise-free within 5.4 µm (the fan), at 5 µm noise
    at most 0.40 of the threshold.
+7. **The stages together.** A point flagged by the in-section stage alone is cleared when the
+   other sections predict it (step 5 or 6) within :data:`CROSS_CLEARS` ``* absolute`` and no
+   section next to it in that prediction has a flagged point there; it is then put back into its
+   section's curve and step 5-6 repeated (left out, a 9-point elliptical edge's curve is 0.1 mm
+   off there and the sections above and below were flagged in turn). Measured on the in-section
+   flags of the bench (below; 1 and 5 µm): the clean ones deviate 0-11 µm from the cross-section
+   prediction in the sparse case, the planted ones 35-81 µm; a ratio to the cross-section
+   threshold does not separate them (a planted one at 0.06 of it where the spread is wide). In
+   the harsh case 4-5 % of the planted ones are within 12.5 µm (neighbours' outliers at the same
+   place bend the prediction); with the test of the neighbours' flags 2 / 1 / 7 fewer are found
+   (1 / 2 / 5 µm, of 4483).
+   Sections without a cross-section prediction (the first two, the last two, a band at the root
+   or tip) keep the in-section verdict: at 5 µm the fan's last section is still flagged at an
+   edge point (10 sections, seed 2), and so is the section below it by step 5 when it is the
+   second last (40 sections, seed 1).
 
 Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
 12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
@@ -93,7 +108,7 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
 
                           harsh                 sparse
     side                  96 / 96 / 80 %        99 / 99 / 93 %
-    edge                  70 / 70 / 60 %        76 / 76 / 64 %
+    edge                  70 / 70 / 60 %        76 / 76 / 65 %
     edge/side join        37 / 34 / 14 %        54 / 54 / 32 %
     gap end                6 /  6 /  6 %        97 / 97 / 40 %
 
@@ -101,13 +116,20 @@ Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (
 now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
 1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
 section's outliers there widen the spread of the covering sections (thresholds 40-115 µm).
-Before the cross-section stage (steps 5-6): harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 / 10,
+Without step 7: the same but harsh side 2832 / 2818 / 2360 of 2939 (now 2831 / 2817 / 2355),
+edge 453 / 452 / 391 of 648 (453 / 452 / 390), join 324 / 299 / 124 of 880 (323 / 299 / 123);
+sparse edge 125 / 125 / 106 of 165 (now 126 / 126 / 107). Before the cross-section stage (steps 5-6): harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 / 10,
 0 / 0 / 0 %; sparse 98 / 97 / 91, 59 / 59 / 48, 33 / 33 / 16, 0 / 0 / 0 %. One clean point (an
-edge, the in-section stage) was flagged in the 13 183 points of the clean blades at each noise
-level. In the sparse case 25 / 25 / 25 clean points were flagged in 78 558 (15 / 14 / 16
-within 3 points of a planted one; without step 6 25 / 26 / 25): a few at the same place as a
-planted outlier in an adjacent section. CPU time (warm caches, best of 20, interleaved with
-the code without step 6, the shared machine): 0.12 s for 40 sections of the paper's density,
+edge of a section without a cross-section prediction, the in-section stage) is flagged in the
+13 183 points of the clean blades at each noise level. In the sparse case 17 / 18 / 17 clean
+points are flagged in 78 558 (7 / 7 / 8 within 3 points of a planted one; without step 7 25 /
+25 / 25, without step 6 25 / 26 / 25): a few at the same place as a planted outlier in an
+adjacent section; in the harsh case 64 / 71 / 56 of 35 066 (without step 7 66 / 74 / 61). The
+fan at 40 sections (10 defective) at 5 µm: 0 clean points flagged at seed 0 (3 without step 7:
+an edge point of section 35 and, by step 5, the same place in 34 and 36), 2 at seed 1 (both
+with and without it, the second last section, above). CPU time (warm caches, best of 20, interleaved with
+the code without step 6, the shared machine): 0.12 s (step 7 adds nothing measurable where
+nothing is cleared, a second pass of steps 5-6 where something is) for 40 sections of the paper's density,
 step 6 adding 5-11 ms (0.22-0.25 s before the stages were batched over sections; the section
 ordering, cached and shared with the repair, not included).
 
@@ -128,6 +150,7 @@ from bladerepair.section import find_gaps, order_points
 
 __all__ = [
     "ABSOLUTE_THRESHOLD",
+    "CROSS_CLEARS",
     "CROSS_EXPLAINS",
     "CROSS_FLOOR",
     "CROSS_MODEL_FACTOR",
@@ -195,6 +218,10 @@ CROSS_MODEL_FACTOR = 3.0
 #: prediction is 2/3): the point is not flagged.
 CROSS_EXPLAINS = 2.0 / 3.0
 
+#: An in-section flag is cleared when the point's cross-section deviation is under this many
+#: ``absolute`` (step 7).
+CROSS_CLEARS = 0.5
+
 #: Samples on either side of a place that a covering section's samples must cover too (step 6).
 _FALLBACK_MARGIN = 3
 
@@ -215,18 +242,18 @@ _LEAVE_OUT = 3
 #: in the clean blades (of 13 183), outliers found / planted by where they were (harsh case) and
 #: the sparse case.
 MEASURED: dict = {
-    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (453, 648),
-            "edge/side join": (324, 880), "gap end": (1, 16), "clean neighbour flagged": 66,
-            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (89, 166),
-                       "gap end": (29, 30), "clean flagged": 25}},
-    0.002: {"false_positives": 1, "side": (2818, 2939), "edge": (452, 648),
-            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 74,
-            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (90, 166),
-                       "gap end": (29, 30), "clean flagged": 25}},
-    0.005: {"false_positives": 1, "side": (2360, 2939), "edge": (391, 648),
-            "edge/side join": (124, 880), "gap end": (1, 16), "clean neighbour flagged": 61,
-            "sparse": {"side": (166, 179), "edge": (106, 165), "edge/side join": (53, 166),
-                       "gap end": (12, 30), "clean flagged": 25}},
+    0.001: {"false_positives": 1, "side": (2831, 2939), "edge": (453, 648),
+            "edge/side join": (323, 880), "gap end": (1, 16), "clean neighbour flagged": 64,
+            "sparse": {"side": (177, 179), "edge": (126, 165), "edge/side join": (89, 166),
+                       "gap end": (29, 30), "clean flagged": 17}},
+    0.002: {"false_positives": 1, "side": (2817, 2939), "edge": (452, 648),
+            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 71,
+            "sparse": {"side": (177, 179), "edge": (126, 165), "edge/side join": (90, 166),
+                       "gap end": (29, 30), "clean flagged": 18}},
+    0.005: {"false_positives": 1, "side": (2355, 2939), "edge": (390, 648),
+            "edge/side join": (123, 880), "gap end": (1, 16), "clean neighbour flagged": 56,
+            "sparse": {"side": (166, 179), "edge": (107, 165), "edge/side join": (53, 166),
+                       "gap end": (12, 30), "clean flagged": 17}},
 }
 
 
@@ -1085,6 +1112,31 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
     return out, own
 
 
+def _cross_clears(cross, own, flags, absolute: float) -> list:
+    """The in-section flags that the other sections clear (step 7): per section (m,) bool, the
+    flagged points whose cross-section deviation is under :data:`CROSS_CLEARS` ``* absolute``
+    where no section next to the point in its prediction has a flagged point at that place (left
+    out of its curve, which is then off there)."""
+    out = []
+    for c, flag in zip(cross, flags, strict=True):
+        if c is None or not flag.any():
+            out.append(np.zeros(len(flag), bool))
+            continue
+        clear = flag & np.isfinite(c[1]) & (np.abs(c[0]) < CROSS_CLEARS * absolute)
+        for col in range(c[3].shape[1]):
+            for k in np.unique(c[3][clear, col]):
+                if not 0 <= k < len(cross) or own[k] is None:
+                    continue
+                rows = clear & (c[3][:, col] == k)
+                order = np.argsort(own[k], kind="stable")
+                place, fk = own[k][order], flags[k][order]
+                at = np.searchsorted(place, c[2][rows])
+                around = np.stack([fk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
+                clear[rows] &= ~around.any(axis=1)
+        out.append(clear)
+    return out
+
+
 def _cross_flags(cross, own, inside):
     """The cross-section stage's outliers: a point beyond its threshold that is the strongest
     within 2 points in its section and stronger than the adjacent sections' points at the same
@@ -1183,6 +1235,10 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
     cross, own = _cross_deviations(prepared, heights, flags, sigma, absolute)
+    cleared = _cross_clears(cross, own, flags, absolute)
+    if any(x.any() for x in cleared):  # back into the neighbours' curves, and tested again
+        flags = [f & ~x for f, x in zip(flags, cleared, strict=True)]
+        cross, own = _cross_deviations(prepared, heights, flags, sigma, absolute)
     inside = np.where(d.testable, np.abs(d.deviation) / threshold, 0.0)
     extras = _cross_flags(cross, own, [inside[a:b] for a, b in bounds])
     outliers = []
