@@ -267,7 +267,7 @@ def test_the_loft_passes_through_its_sections(name, steps, first, counts):
     assume(fractions[-1] <= 1.0)
     heights = lo + fractions * (hi - lo)
     sections = [fit_section(_cmm_points(blade.section(h), counts), height=h) for h in heights]
-    surf = loft(sections)
+    surf = loft(sections, correspondence="joins")
     curves = [s.curve for s in sections]
     assert loft_residuals(surf, curves, heights).max() < 2.5e-4  # the loft's own target
     for s in sections:

@@ -270,7 +270,8 @@ def test_loft_of_a_synthetic_blade_lines_up_the_parts_and_does_not_wiggle():
 
 
 def test_loft_of_fitted_sections():
-    """Sections from ``section.fit_section`` (their curve, height and joins) loft the same way."""
+    """Sections from ``section.fit_section`` (their curve, height and joins) loft the same way;
+    with ``correspondence="joins"`` their part boundaries are iso-u lines."""
     from bladerepair.section import fit_section
     from bladerepair.synth import measure
 
@@ -279,8 +280,9 @@ def test_loft_of_fitted_sections():
     m = measure(blade, heights, noise=0.0, rng=0)
     sections = [fit_section(m.surface_points[m.section_ids == i][:, :2], height=h)
                 for i, h in zip(m.ids, heights, strict=True)]
-    surf = loft(sections, n_u=400)
-    assert loft_residuals(surf, [s.curve for s in sections], heights).max() < 1e-3
+    for how in ("noses", "joins"):
+        surf = loft(sections, n_u=400, correspondence=how)
+        assert loft_residuals(surf, [s.curve for s in sections], heights).max() < 1e-3
     for s in sections:
         assert np.abs(surf.evaluate(surf.joins_u, s.height)[:, :2] - s.evaluate(s.joins)).max() < 1e-9
 
@@ -296,7 +298,8 @@ def test_loft_of_sections_needs_their_parts_in_one_order():
                         part_names=("leading_edge", "pressure", "trailing_edge", "suction"))
     with pytest.raises(InputError, match="different orders"):
         loft([a, b], n_u=64)
-    assert loft([a, SimpleNamespace(**{**vars(b), "part_names": a.part_names})], n_u=64).joins_u.shape == (4,)
+    same = SimpleNamespace(**{**vars(b), "part_names": a.part_names})
+    assert loft([a, same], n_u=64, correspondence="joins").joins_u.shape == (4,)
 
 
 def test_compatible_knots_and_heights_along_v():
@@ -510,3 +513,37 @@ def test_projection_distances_are_invariant_under_rigid_motion(blade_surface, an
     d0 = s.project(q).signed_distance
     d1 = moved.project(q @ rot.T + np.asarray(shift)).signed_distance
     assert np.abs(d0 - d1).max() < 1e-9
+
+
+def test_loft_through_the_noses_follows_a_filled_leading_edge():
+    """A leading-edge defect on the fan, 6 sections 47 mm apart: the filled sections' joins are
+    not where the intact sections' are, and the loft through the joins was 266 µm off the exact
+    design between the sections; through the noses (the default) 28 µm."""
+    import tempfile
+    from pathlib import Path
+
+    from bladerepair.io.measurement import read_measurements
+    from bladerepair.repair import repair_blade
+    from bladerepair.synth import Defect, simulate_to_files
+
+    blade = preset("fan")
+    heights = blade.heights(6)
+    width = blade.section(float(heights[2])).part_length("suction") / 3.5
+    with tempfile.TemporaryDirectory() as tmp:
+        files = simulate_to_files(Path(tmp) / "m.csv", blade=blade, n_sections=6,
+                                  defect=Defect("leading_edge", 0.5, width, sections=(3, 4)),
+                                  points_per_part="density", noise=0.001, seed=0)
+        result = repair_blade(read_measurements(files.measurement_path))
+    sections = [rep.section for rep in result.sections]
+
+    def worst(surf):
+        out = 0.0
+        for h in 0.5 * (heights[1:] + heights[:-1]):
+            iso = surf.iso_v(float(h))
+            p2 = result.frame.to_plane(iso(np.linspace(*bs.domain(iso), 3000,
+                                                       endpoint=False)))[0]
+            out = max(out, float(np.abs(blade.section(float(h)).project(p2)[1]).max()))
+        return out
+
+    assert worst(loft(sections, result.frame)) < 0.04
+    assert worst(loft(sections, result.frame, correspondence="joins")) > 0.1  # the old way

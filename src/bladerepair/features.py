@@ -64,7 +64,7 @@ from bladerepair.section import (
     find_gaps,
 )
 
-__all__ = ["Features", "point_features", "section_features"]
+__all__ = ["Features", "noses", "point_features", "section_features"]
 
 #: Contact parameters scanned for the inscribed circles (per side) and curve samples they are
 #: tested against: enough to seed Newton's method inside its basin; the result is then exact.
@@ -438,6 +438,40 @@ def section_features(section: Section, *, gaps=None) -> Features:
 
 #: Key of the features in a Section's cache (a tuple: never a part name).
 _FEATURES_KEY = ("features",)
+
+
+def noses(section: Section) -> tuple[float, float]:
+    """Parameters of the two extreme points of a section along its chord direction (O1 -> O2):
+    the leading- and trailing-edge noses, found without the joins (Newton on p'(u) . d = 0).
+
+    Unlike the joins (the ends of the edge runs, which move by a point from section to section
+    where an edge is probed with few points, or filled), the noses are the same physical places
+    on every section: the corresponding points of a loft (``surface.loft``) and of the repair's
+    height prior.
+    """
+    curve = section.curve
+    d = section_features(section).chord_direction
+    if d is None:  # no edge circles: the direction from u = 0 (the LE tip) to the TE part
+        d = curve(0.5 * (section.joins[1] + section.joins[2])) - curve(0.0)
+    d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
+    n = 4000
+    u = np.arange(n) / n
+    along = curve(u) @ d
+    # both noses' Newton iterations side by side (each stops on its own step), the curve's first
+    # and second derivatives at both in one evaluation
+    x = [float(u[int(np.argmin(along))]), float(u[int(np.argmax(along))])]
+    active = [True, True]
+    for _ in range(10):
+        der = (_evaluate(curve, np.mod(x, 1.0), (1, 2)) @ d).tolist()
+        for i in (0, 1):
+            if active[i]:
+                g, h = der[0][i], der[1][i]
+                step = min(max(-g / h, -1.0 / n), 1.0 / n) if h != 0 else 0.0
+                x[i] += step
+                active[i] = abs(step) >= 1e-14
+        if not any(active):
+            break
+    return x[0] % 1.0, x[1] % 1.0
 
 
 def point_features(points2, gaps=None, *, leading_edge_near=None, exponent: float = 0.5) -> Features:

@@ -28,7 +28,7 @@ from bladerepair import bspline
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import BladeRepairError, InputError, RegistrationError
-from bladerepair.features import _point_features, section_features
+from bladerepair.features import _point_features, noses, section_features
 from bladerepair.io.measurement import Measurement
 from bladerepair.registration import register
 from bladerepair.section import (
@@ -258,39 +258,11 @@ PRIOR_SECTIONS_PER_SIDE = 2
 _PRIOR_SAMPLES = 300
 
 
-def _noses(section: Section) -> tuple[float, float]:
-    """Parameters of the two extreme points of a section along its chord direction (O1 -> O2):
-    the leading- and trailing-edge noses, found without the joins (Newton on p'(u) . d = 0)."""
-    curve = section.curve
-    d = section_features(section).chord_direction
-    if d is None:  # no edge circles: the direction from u = 0 (the LE tip) to the TE part
-        d = curve(0.5 * (section.joins[1] + section.joins[2])) - curve(0.0)
-    d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
-    n = 4000
-    u = np.arange(n) / n
-    along = curve(u) @ d
-    # both noses' Newton iterations side by side (each stops on its own step), the curve's first
-    # and second derivatives at both in one evaluation
-    x = [float(u[int(np.argmin(along))]), float(u[int(np.argmax(along))])]
-    active = [True, True]
-    for _ in range(10):
-        der = (bspline._evaluate(curve, np.mod(x, 1.0), (1, 2)) @ d).tolist()
-        for i in (0, 1):
-            if active[i]:
-                g, h = der[0][i], der[1][i]
-                step = min(max(-g / h, -1.0 / n), 1.0 / n) if h != 0 else 0.0
-                x[i] += step
-                active[i] = abs(step) >= 1e-14
-        if not any(active):
-            break
-    return x[0] % 1.0, x[1] % 1.0
-
-
 class _HeightPrior:
     """The blade's height trend through intact sections: the section predicted at any height.
 
     Each intact section is sampled at the same fractions of arc length along each side, from one
-    nose to the other (:func:`_noses`; fractions denser near the noses); corresponding samples are
+    nose to the other (:func:`bladerepair.features.noses`; fractions denser near the noses); corresponding samples are
     interpolated in height by the polynomial through the sections (cubic with 2 + 2, linear with
     1 + 1), and the predicted samples by a closed quintic. Why not ``surface.loft``: its
     correspondence runs between the joins, which move by a point from section to section when the
@@ -304,10 +276,10 @@ class _HeightPrior:
         k = np.arange(_PRIOR_SAMPLES) / _PRIOR_SAMPLES
         fractions = 0.5 * (k + 0.5 * (1.0 - np.cos(np.pi * k)))  # half even, half cosine
         self.heights = np.array([s.height for s in sections], dtype=np.float64)
-        noses = [_noses(s) for s in sections]
-        first = sections[0].curve(np.array(noses[0]))
+        ends = [noses(s) for s in sections]
+        first = sections[0].curve(np.array(ends[0]))
         samples = []
-        for s, (a, b) in zip(sections, noses, strict=True):
+        for s, (a, b) in zip(sections, ends, strict=True):
             pa, pb = s.curve(np.array([a, b]))
             if np.linalg.norm(pa - first[0]) > np.linalg.norm(pa - first[1]):
                 a, b = b, a

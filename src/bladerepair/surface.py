@@ -1195,13 +1195,21 @@ class _Correspondence:
         if joins is not None and len(joins) != len(curves):
             raise InputError(f"got {len(joins)} joins for {len(curves)} sections")
         if starts is not None and (joins is not None or len(starts) != len(curves)):
-            raise InputError("give one start per section, and only without joins")
+            raise InputError("give one start (or one row of anchors) per section, and only "
+                             "without joins")
+        if starts is not None and len({np.size(x) for x in starts}) > 1:
+            raise InputError("give every section the same number of anchors")
         bounds = []
         for i, c in enumerate(curves):
             if joins is None:
                 a, b = float(c.t[c.k]), float(c.t[-c.k - 1])
-                first = a if starts is None else a + np.mod(float(starts[i]) - a, b - a)
-                bounds.append(np.array([first, first + (b - a)]))
+                anchors = np.atleast_1d(np.asarray(a if starts is None else starts[i], float))
+                first = a + np.mod(anchors[0] - a, b - a)
+                rel = np.mod(anchors - anchors[0], b - a)
+                if np.any(np.diff(rel) <= 0):
+                    raise InputError(f"section {i}: anchors must increase round the curve, "
+                                     f"got {anchors.tolist()}")
+                bounds.append(np.append(first + rel, first + (b - a)))
             else:
                 bounds.append(_part_bounds(c, joins[i]))
         tables = [_measure_tables(c, bd) for c, bd in zip(curves, bounds, strict=True)]
@@ -1222,6 +1230,8 @@ class _Correspondence:
         """(samples (S, n_u, 2), part starts or None, the samples' curve parameters (S, n_u))."""
         if self.has_joins:
             counts = _allocate(self.mean_mu[:, -1], n_u, minimum=DEGREE + 1, even=1)  # 1: TE
+        elif len(self.mean_mu) > 1:  # anchors: the parts between them, by their mean measure
+            counts = _allocate(self.mean_mu[:, -1], n_u, minimum=DEGREE + 1, even=None)
         else:
             counts = np.array([n_u])
         offsets = np.concatenate([[0], np.cumsum(counts)])
@@ -1352,9 +1362,11 @@ def loft_sections(
         The sections' join parameters (``Section.joins``): the part boundaries line up on the
         surface. Without them, corresponding points are at equal fractions of the resampling
         measure (:func:`resample_sections`) from u = 0, or from ``starts``.
-    starts : (S,) float, optional
+    starts : (S,) or (S, P) float, optional
         Without joins: the parameter on each curve of a corresponding feature where the
-        correspondence starts (a trailing-edge tip, say).
+        correspondence starts (a trailing-edge tip, say); or P such anchors per section,
+        increasing round the curve (the two noses, say), each part between two anchors
+        resampled on its own.
     n_u : int, optional
         Points per section in the resampling (= control points round the section). Default:
         chosen by measurement, refined from ``max(256, 4 max n_c)`` until :func:`loft_residuals`
@@ -1449,9 +1461,24 @@ def _round4(n: float) -> int:
     return int(math.ceil(n / 4) * 4)
 
 
-def loft(sections, frame: Frame | None = None, **options) -> BladeSurface:
-    """:func:`loft_sections` of :class:`~bladerepair.section.Section` objects (their curve, height
-    and joins), in increasing height; their parts must come in the same order.
+def loft(sections, frame: Frame | None = None, *, correspondence: str = "noses",
+         **options) -> BladeSurface:
+    """:func:`loft_sections` of :class:`~bladerepair.section.Section` objects, in increasing
+    height; their parts must come in the same order.
+
+    ``correspondence``: which points of the sections the surface joins up.
+
+    * ``"noses"`` (default): the two noses of each section (:func:`bladerepair.features.noses`,
+      the extremes along its chord), each half between them resampled by arc length and turning.
+    * ``"joins"``: the four joins (the ends of the edge runs); the part boundaries are then
+      iso-u lines of the surface (``BladeSurface.joins_u``).
+
+    Measured against the exact synthetic blades, between the sections (12 and 6 sections, 1 µm
+    noise): the same to 0.3 µm on side defects and intact blades (13-31 µm, the edges'
+    interpolation error), but across a leading-edge defect the joins of the filled sections are
+    not where the intact sections' are, and the loft through them was 266-355 µm off on the fan
+    and 69 µm on the turbine, against 28-31 µm through the noses. (From the sections' u = 0
+    alone, the leading-edge tip points, the turbine's blunt edge was 377-399 µm off.)
 
     Raises
     ------
@@ -1463,13 +1490,16 @@ def loft(sections, frame: Frame | None = None, **options) -> BladeSurface:
     if len(names) > 1:
         # The same join index must be the same boundary on every section (joins_u relies on it).
         raise InputError(f"the sections' parts come in different orders: {sorted(names)}")
-    return loft_sections(
-        [s.curve for s in sections],
-        [s.height for s in sections],
-        frame,
-        joins=[s.joins for s in sections],
-        **options,
-    )
+    if correspondence == "noses":
+        from bladerepair.features import noses
+
+        where = {"starts": [noses(s) for s in sections]}
+    elif correspondence == "joins":
+        where = {"joins": [s.joins for s in sections]}
+    else:
+        raise InputError(f"correspondence must be 'noses' or 'joins', got {correspondence!r}")
+    return loft_sections([s.curve for s in sections], [s.height for s in sections], frame,
+                         **where, **options)
 
 
 def _span_samples(t: np.ndarray, k: int, per_span: int) -> np.ndarray:
