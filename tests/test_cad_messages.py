@@ -71,3 +71,40 @@ def test_clean_message():
     line = "**** ERR StepFile : Undefined Parsing: Line 3: Incorrect syntax: unexpected TYPE    ****"
     assert cad._clean_message(line) == "Line 3: Incorrect syntax: unexpected TYPE"
     assert len(cad._clean_message("x" * 1000)) == 200
+
+
+@pytest.fixture(scope="module")
+def iges_bytes(tmp_path_factory):
+    """A small lofted blade written as IGES."""
+    import numpy as np
+
+    from bladerepair.section import fit_section
+    from bladerepair.surface import loft
+    from bladerepair.synth import preset
+
+    blade = preset("compressor")
+    sections = [fit_section(blade.section(float(h)).point2d(np.arange(60) / 60), height=float(h))
+                for h in blade.heights(3)]
+    path = tmp_path_factory.mktemp("iges") / "blade.igs"
+    cad.write_iges(loft(sections, n_u=64), path)
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.8, 0.95])
+def test_a_truncated_iges_file_is_refused(tmp_path, iges_bytes, fraction):
+    # OpenCASCADE read these as valid: the part of the model that was left
+    path = tmp_path / "cut.igs"
+    path.write_bytes(iges_bytes[: int(len(iges_bytes) * fraction)])
+    with pytest.raises(InputError, match="cut.igs: the IGES file ends without its Terminate line"):
+        cad.read_surface(path)
+
+
+def test_an_iges_file_with_lines_missing_is_refused(tmp_path, iges_bytes):
+    lines = iges_bytes.splitlines(keepends=True)
+    p_lines = [i for i, line in enumerate(lines) if line[72:73] == b"P"]
+    path = tmp_path / "damaged.igs"
+    path.write_bytes(b"".join(line for i, line in enumerate(lines) if i != p_lines[3]))
+    with pytest.raises(InputError, match=r"Terminate line counts \d+ Parameter lines, the file has"):
+        cad.read_surface(path)
+    (tmp_path / "whole.igs").write_bytes(iges_bytes)
+    assert cad.read_surface(tmp_path / "whole.igs").closed_u

@@ -362,6 +362,34 @@ def write_iges(surface: BladeSurface, path: PathLike, *, protected: Iterable[Pat
     _write_model(surface, path, protected, "IGES", _iges_writer)
 
 
+def _check_iges_sections(path: Path) -> None:
+    """Refuse an IGES file that is cut short or damaged: its Terminate line (the last, ``T`` in
+    column 73) counts the lines of the Start, Global, Directory and Parameter sections, and the
+    file must hold exactly those. OpenCASCADE reads a file cut at 50-95 % of its length without
+    an error, as the part of the model that is left (measured)."""
+    counts: dict[str, int] = {}
+    last = ""
+    with open(path, "rb") as fh:
+        for raw in fh:
+            line = raw.rstrip(b"\r\n").decode("latin-1")
+            if line.strip():
+                last = line
+                if len(line) >= 73:
+                    counts[line[72]] = counts.get(line[72], 0) + 1
+    if not counts.get("S") and not counts.get("G"):
+        return  # not in IGES's fixed format at all: OpenCASCADE says it cannot read it
+    if len(last) < 73 or last[72] != "T":
+        raise InputError(f"{path}: the IGES file ends without its Terminate line: cut short "
+                         "(an interrupted copy or download?); export it again")
+    fields = {last[i]: last[i + 1:i + 8].strip() for i in range(0, 32, 8)}
+    for letter, name in (("S", "Start"), ("G", "Global"), ("D", "Directory"), ("P", "Parameter")):
+        want = fields.get(letter, "")
+        if want.isdigit() and int(want) != counts.get(letter, 0):
+            raise InputError(f"{path}: the IGES file's Terminate line counts {int(want)} "
+                             f"{name} lines, the file has {counts.get(letter, 0)}: cut short or "
+                             "damaged; export it again")
+
+
 def _read_shape(path: PathLike):
     """The shape of a STEP or IGES file, OCC's messages kept off the console."""
     _occ()
@@ -379,6 +407,8 @@ def _read_shape(path: PathLike):
         raise InputError(f"{p}: not a STEP (.step, .stp) or IGES (.iges, .igs) file")
     if not p.is_file():
         raise InputError(f"{p}: no such file")
+    if fmt == "IGES":
+        _check_iges_sections(p)
     with _occ_messages() as messages:
         if reader.ReadFile(os.fspath(p)) != IFSelect_RetDone:
             raise InputError(f"{p}: OpenCASCADE cannot read this file as {fmt}"
