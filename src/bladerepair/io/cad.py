@@ -369,7 +369,7 @@ def _check_iges_sections(path: Path) -> None:
     an error, as the part of the model that is left (measured)."""
     counts: dict[str, int] = {}
     last = ""
-    with open(path, "rb") as fh:
+    with Path(path).open("rb") as fh:
         for raw in fh:
             line = raw.rstrip(b"\r\n").decode("latin-1")
             if line.strip():
