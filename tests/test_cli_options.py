@@ -84,3 +84,14 @@ def test_check_positive_length(value, ok):
     else:
         with pytest.raises(InputError, match="--probe-radius must be a positive length in mm"):
             options.check_positive_length("--probe-radius", value)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan"])
+def test_repair_refuses_a_probe_radius_that_is_not_a_positive_length(tmp_path, capsys, value):
+    """As batch, plan and simulate do (repair compensated -1 mm the other way, silently)."""
+    from bladerepair.cli.main import main
+
+    code = main(["repair", str(tmp_path / "m.csv"), "--out", str(tmp_path / "out"),
+                 "--probe-radius", value])
+    assert code == 2
+    assert "--probe-radius must be a positive length in mm" in capsys.readouterr().err

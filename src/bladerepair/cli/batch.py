@@ -9,7 +9,6 @@ from pathlib import Path
 from bladerepair.cli.options import (
     HelpFormatter,
     add_repair_options,
-    check_positive_length,
     repair_options,
 )
 from bladerepair.errors import InputError
@@ -60,7 +59,6 @@ def run(args) -> int:
     options = repair_options(args)
     if args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
-    check_positive_length("--probe-radius", args.probe_radius)
     parse_axis(args.stack_axis)  # a bad axis is the same for every file: say so once
     rows = batch.run_batch(args.jobs, args.out, workers=args.workers, scheduler=args.scheduler,
                            job=batch.run_one, progress=not args.quiet, repair_options=options)

@@ -76,6 +76,7 @@ def repair_options(args) -> dict:
     """The keyword arguments of :func:`bladerepair.pipeline.run_repair` that
     :func:`add_repair_options` set, checked (``drop_outliers`` only when given)."""
     check_samples(args.samples)
+    check_positive_length("--probe-radius", args.probe_radius)
     options = dict(samples=args.samples, mode=args.deform, two_way=not args.one_way,
                    stack_axis=args.stack_axis, probe_radius=args.probe_radius,
                    surface=not args.no_surface)
