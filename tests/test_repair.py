@@ -19,17 +19,22 @@ from bladerepair.synth import Defect, preset, simulate_to_files
 PAPER_LIMIT = 0.025
 
 
+def _pressure_band(path, ratio: float):
+    """A 7-section compressor blade with a pressure-side defect on sections 3-5, l/l0 = ratio,
+    measured at the paper's density: (files, blade, defect)."""
+    blade = preset("compressor")
+    heights = blade.heights(7)
+    width = blade.section(float(heights[3])).part_length("pressure") / ratio
+    defect = Defect("pressure", center=0.5, width=width, sections=(3, 5))
+    files = simulate_to_files(path, blade=blade, n_sections=7, defect=defect,
+                              points_per_part="density", seed=1)
+    return files, blade, defect
+
+
 @pytest.fixture(scope="module")
 def damaged(tmp_path_factory):
     """A 7-section compressor blade with a pressure-side defect on sections 3-5 (l/l0 = 3.5)."""
-    folder = tmp_path_factory.mktemp("damaged")
-    blade = preset("compressor")
-    heights = blade.heights(7)
-    width = blade.section(float(heights[3])).part_length("pressure") / 3.5
-    defect = Defect("pressure", center=0.5, width=width, sections=(3, 5))
-    files = simulate_to_files(folder / "measured.csv", blade=blade, n_sections=7, defect=defect,
-                              points_per_part="density", seed=1)
-    return files, blade, defect
+    return _pressure_band(tmp_path_factory.mktemp("damaged") / "measured.csv", 3.5)
 
 
 @pytest.fixture(scope="module")
@@ -106,12 +111,7 @@ def test_defect_over_half_a_side_is_filled_between_intact_sections(tmp_path):
     until the fill stopped depending on them); the height prior fills the gap within the paper's
     figure (measured 3.3-5.9 µm; the whole section is 44-54 µm off, at its edges, as are the
     intact sections: the density rule gives few points at l / l0 = 2)."""
-    blade = preset("compressor")
-    heights = blade.heights(7)
-    width = blade.section(float(heights[3])).part_length("pressure") / 2.0
-    defect = Defect("pressure", center=0.5, width=width, sections=(3, 5))
-    files = simulate_to_files(tmp_path / "m.csv", blade=blade, n_sections=7, defect=defect,
-                              points_per_part="density", seed=1)
+    files, blade, defect = _pressure_band(tmp_path / "m.csv", 2.0)
     result = repair_blade(read_measurements(files.measurement_path))
     s = np.arange(8000) / 8000
     for rep in result.repaired:
