@@ -33,7 +33,6 @@ Run: ``.venv/bin/python bench/bench_methods.py [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -58,6 +57,7 @@ from bench_sweeps import (  # noqa: E402
     band_errors,
     code_state,
     read_case,
+    write_results,
 )
 from bladerepair import bspline  # noqa: E402
 from bladerepair.features import point_features, section_features  # noqa: E402
@@ -238,11 +238,9 @@ def main(argv=None) -> int:
               + (f"{s['median'] * 1000:>9.1f}{s['worst'] * 1000:>9.1f}" if s["worst"] else ""))
     doc = {"units": "mm", "quick": args.quick, "machine": platform.platform(),
            "methods": {n: _options(o) for n, o in METHODS.items()}, "baselines": list(BASELINES),
-           "cases": rows, "summary": summary, "seconds": time.perf_counter() - t_start,
-           "code_start": code_start, "code_end": code_state()}
-    (out_dir / "methods.json").write_text(json.dumps(doc, indent=1, default=float))
+           "cases": rows, "summary": summary, "code_start": code_start}
     plot(rows, out_dir / "methods.png")
-    print(f"\nwrote {out_dir / 'methods.json'} and methods.png in {doc['seconds']:.0f} s")
+    write_results(doc, out_dir / "methods.json", t_start, also=" and methods.png")
     return 0
 
 

@@ -38,7 +38,6 @@ Run: ``.venv/bin/python bench/bench_sidebyside.py [--quick]``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -61,11 +60,12 @@ from bladerepair.synth.cmm import design_points  # noqa: E402
 RESULTS = Path(__file__).parent / "results"
 
 
-def _code_state() -> dict:
+def _sweeps():
+    """bench_sweeps, whose code_state and write_results every bench shares (imported on use)."""
     sys.path.insert(0, str(Path(__file__).parent))
-    from bench_sweeps import code_state
+    import bench_sweeps
 
-    return code_state()
+    return bench_sweeps
 
 
 def timed(fn, repeats=3, min_time=0.05):
@@ -468,7 +468,7 @@ def main(argv=None) -> int:
            "python": platform.python_version(), "load_average_start": list(os.getloadavg()),
            "note": "median of 3 repeats (wall) on a shared 2-core machine with other jobs "
                    "running; ratios are theirs / ours (> 1: ours faster); OCP and geomdl run on "
-                   "subsets and are scaled per point", "code_start": _code_state()}
+                   "subsets and are scaled per point", "code_start": _sweeps().code_state()}
     import geomdl
     import OCP
 
@@ -528,11 +528,7 @@ def main(argv=None) -> int:
               f"{r['occ_max_difference_mm']:.1e} mm); geomdl {r['geomdl_seconds_scaled']:.2f} s "
               f"(x{r['geomdl_ratio']:.0f}, max |diff| {r['geomdl_max_difference_mm']:.1e} mm)")
 
-    doc["load_average_end"] = list(os.getloadavg())
-    doc["code_end"] = _code_state()
-    doc["seconds"] = time.perf_counter() - t_start
-    (out_dir / "sidebyside.json").write_text(json.dumps(doc, indent=1, default=float))
-    print(f"\nwrote {out_dir / 'sidebyside.json'} in {doc['seconds']:.0f} s")
+    _sweeps().write_results(doc, out_dir / "sidebyside.json", t_start)
     return 0
 
 

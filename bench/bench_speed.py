@@ -422,11 +422,12 @@ def blas_threads(repeats: int = 3) -> dict:
     return out
 
 
-def _code_state() -> dict:
+def _sweeps():
+    """bench_sweeps, whose code_state and write_results every bench shares (imported on use)."""
     sys.path.insert(0, str(HERE))
-    from bench_sweeps import code_state
+    import bench_sweeps
 
-    return code_state()
+    return bench_sweeps
 
 
 def slope(x, y) -> float | None:
@@ -476,7 +477,7 @@ def main(argv=None) -> int:
            "realistic_blade": {"preset": "compressor", "n_sections": head_sections,
                                "n_defective": head_sections // 4, "m_factor": PAPER_M_FACTOR},
            "points_scaling_sections": points_sections,
-           "targets": TARGETS, "configs": [], "code_start": _code_state()}
+           "targets": TARGETS, "configs": [], "code_start": _sweeps().code_state()}
 
     specs = [{"n_sections": n, "factor": 1.0, "repeats": repeats,
               "extras": n == head_sections, "tracemalloc": n == head_sections} for n in sections]
@@ -594,11 +595,7 @@ def main(argv=None) -> int:
         print(f"  demo failed: {d['inside'][0].get('error', '')[-400:]}")
     print(f"  stages superlinear in sections (exponent > 1.15): wall {superlinear or 'none'}, "
           f"CPU {superlinear_cpu or 'none'}")
-    doc["load_average_end"] = list(os.getloadavg())
-    doc["code_end"] = _code_state()
-    doc["seconds"] = time.perf_counter() - t_start
-    (out_dir / "speed.json").write_text(json.dumps(doc, indent=1, default=float))
-    print(f"\nwrote {out_dir / 'speed.json'} in {doc['seconds']:.0f} s")
+    _sweeps().write_results(doc, out_dir / "speed.json", t_start)
     return 0
 
 

@@ -88,6 +88,16 @@ def code_state() -> dict:
                                               time.localtime(newest.stat().st_mtime))}
 
 
+def write_results(doc: dict, path: Path, t_start: float, *, also: str = "") -> None:
+    """Stamp a bench's result document (run time, load average, the code it ended on), write it
+    as JSON and say so: the one ending of every bench that records its code state."""
+    doc["seconds"] = time.perf_counter() - t_start
+    doc["load_average_end"] = list(os.getloadavg())
+    doc["code_end"] = code_state()
+    path.write_text(json.dumps(doc, indent=1, default=float))
+    print(f"\nwrote {path}{also} in {doc['seconds']:.0f} s")
+
+
 # --- the cases ------------------------------------------------------------------------------
 
 
@@ -409,13 +419,9 @@ def main(argv=None) -> int:
         for f in failed:
             print(f"   failed {f[0]} at {f[1]}: {f[2][:160]}")
 
-    results["seconds"] = time.perf_counter() - t_start
-    results["load_average_end"] = list(os.getloadavg())
-    results["code_end"] = code_state()
     results["figures"] = plot(results, out_dir, presets)
-    path = out_dir / "sweeps.json"
-    path.write_text(json.dumps(results, indent=1, default=float))
-    print(f"\nwrote {path} and {len(results['figures'])} figures in {results['seconds']:.0f} s")
+    write_results(results, out_dir / "sweeps.json", t_start,
+                  also=f" and {len(results['figures'])} figures")
     return 0
 
 
