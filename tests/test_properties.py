@@ -51,6 +51,7 @@ from bladerepair.section import Frame, find_gaps, fit_section, order_points
 from bladerepair.surface import loft, loft_residuals
 from bladerepair.synth import Defect, preset, simulate_to_files
 from bladerepair.tolerances import Tolerances
+from test_deformation import _airfoil  # noqa: I001  (the tests folder is on the path)
 
 SLOW = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
 PARTS = ("leading_edge", "suction", "trailing_edge", "pressure")
@@ -216,16 +217,6 @@ def test_register_recovers_the_turbine_with_a_suction_side_gap(gap):
 
 
 # --- deformation --------------------------------------------------------------------------------
-
-
-def _airfoil(n=60, chord=40.0, thick=0.12, camber=0.06, twist=0.0):
-    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    x = -np.cos(th)
-    half = thick * chord * 0.5 * np.sqrt(1 - x**2) * (1.2 - 0.4 * x)
-    pts = np.c_[chord / 2 * x, camber * chord * (1 - x**2) - np.sign(np.sin(th)) * half]
-    if 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]) < 0:
-        pts = pts[::-1]
-    return pts @ rotation_matrix(twist).T
 
 
 _REF = bs.interpolate_closed(_airfoil())
