@@ -17,11 +17,11 @@ def frozen(array: np.ndarray) -> np.ndarray:
     return array
 
 
-def frozen_copy(values) -> np.ndarray | None:
-    """A read-only float64 copy of ``values`` (None stays None)."""
+def frozen_copy(values, dtype=np.float64) -> np.ndarray | None:
+    """A read-only copy of ``values`` as ``dtype`` (None stays None)."""
     if values is None:
         return None
-    return frozen(np.array(values, dtype=np.float64))
+    return frozen(np.array(values, dtype=dtype))
 
 
 def as_points2(points, name: str) -> np.ndarray:

@@ -30,6 +30,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from bladerepair._arrays import frozen_copy as _ro
 from bladerepair.errors import InputError
 
 __all__ = [
@@ -501,12 +502,6 @@ def as_part_sampler(reference) -> PartSampler:
 
 
 # --- the plan -----------------------------------------------------------------------------------
-
-
-def _ro(a, dtype=np.float64) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.flags.writeable = False
-    return a
 
 
 @dataclass(frozen=True, slots=True)

@@ -68,6 +68,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
 from scipy.spatial import cKDTree
 
+from bladerepair._arrays import frozen_copy as _readonly
 from bladerepair.bspline import (
     DEGREE,
     _periodic_knots,
@@ -189,12 +190,6 @@ def _design_matrix(t: np.ndarray, k: int, x: np.ndarray):
     """Sparse (N, n_basis) values of all basis functions at x (in the domain; padded layout when
     periodic), :meth:`scipy.interpolate.BSpline.design_matrix`."""
     return BSpline.design_matrix(x, t, k)
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)  # a copy: the caller keeps theirs
-    a.flags.writeable = False
-    return a
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:

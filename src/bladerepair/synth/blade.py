@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from bladerepair._arrays import frozen_copy as _ro
 from bladerepair.errors import FitError, InputError
 
 __all__ = [
@@ -75,12 +76,6 @@ _NOSE_FACTOR = 0.6
 # Half-thickness of the blunt trailing end of the sides, as a fraction of the TE semi-axis b: below
 # b cos(wedge / 2), so the trailing-edge arc meets the sides before they end.
 _TE_FACTOR = 0.8
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.flags.writeable = False
-    return a
 
 
 def _rot90(v: np.ndarray) -> np.ndarray:

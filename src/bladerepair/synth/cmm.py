@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bladerepair._arrays import frozen_copy as _ro
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import InputError
 from bladerepair.synth.blade import PART_NAMES, SyntheticBlade, SyntheticSection, preset
@@ -51,12 +52,6 @@ MIN_SIDE_POINTS = 5
 DEFAULT_DENSITY_FRACTION = 0.15
 #: B-spline degree of the criterion (the paper's quintic).
 DEGREE = 5
-
-
-def _ro(a, dtype=np.float64) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.flags.writeable = False
-    return a
 
 
 @dataclass(frozen=True, slots=True)
