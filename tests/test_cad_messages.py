@@ -108,3 +108,67 @@ def test_an_iges_file_with_lines_missing_is_refused(tmp_path, iges_bytes):
         cad.read_surface(path)
     (tmp_path / "whole.igs").write_bytes(iges_bytes)
     assert cad.read_surface(tmp_path / "whole.igs").closed_u
+
+
+@pytest.fixture(scope="module")
+def step_text(tmp_path_factory):
+    """A small lofted surface as written by ``write_step``."""
+    import numpy as np
+
+    from bladerepair.bspline import interpolate_closed
+    from bladerepair.surface import loft_sections
+
+    th = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    surf = loft_sections([interpolate_closed(np.c_[2 * np.cos(th), np.sin(th)] * s)
+                          for s in (1.0, 1.3)], [0.0, 5.0], n_u=32)
+    path = tmp_path_factory.mktemp("step") / "small.step"
+    cad.write_step(surf, path)
+    return path.read_text()
+
+
+@pytest.fixture(scope="module")
+def crashing_step(tmp_path_factory, step_text):
+    """A STEP file that kills OCC's reader with SIGSEGV: one of our files with a 2D point made a
+    B-spline curve (found by fuzzing; its checks let it through)."""
+    assert "CARTESIAN_POINT('',(0.,0.))" in step_text
+    path = tmp_path_factory.mktemp("crash") / "crash.step"
+    path.write_text(step_text.replace("CARTESIAN_POINT('',(0.,0.))",
+                                      "B_SPLINE_CURVE_WITH_KNOTS('',(0.,0.))", 1))
+    return path
+
+
+def test_a_file_that_crashes_the_reader_is_an_input_error(crashing_step):
+    # read in this process, the file ends it with SIGSEGV (checked in a subprocess)
+    code = "import sys; from bladerepair.io.cad import _read_surfaces; _read_surfaces(sys.argv[1])"
+    proc = subprocess.run([sys.executable, "-c", code, str(crashing_step)], capture_output=True,
+                          timeout=300, check=False)
+    assert proc.returncode < 0
+    with pytest.raises(InputError, match=r"crash\.step: OpenCASCADE crashed reading the file "
+                                         r"\(signal \d+\): it is damaged"):
+        cad.read_surface(crashing_step)
+    # the child's own errors come back as they are
+    with pytest.raises(InputError, match=r"missing\.step: no such file"):
+        cad.read_surfaces(crashing_step.with_name("missing.step"))
+
+
+def test_a_crashing_design_prints_one_line(tmp_path, crashing_step):
+    proc = _run("compare", str(tmp_path / "out"), "--design", str(crashing_step))
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.splitlines() == [proc.stderr.strip()]
+    assert "OpenCASCADE crashed reading the file" in proc.stderr
+
+
+def test_an_overflowing_number_is_refused(step_text, tmp_path):
+    # OCC reads 1.E400 as infinity without a word; the surface then has an infinite pole
+    import re
+
+    text = step_text
+    pole = re.search(r"B_SPLINE_SURFACE_WITH_KNOTS\('',\d+,\d+,\(\s*\(\s*#(\d+)", text).group(1)
+    bad = re.sub(rf"(#{pole} = CARTESIAN_POINT\('',\()([-\d.E+]+)", r"\g<1>1.E400", text, count=1)
+    assert bad != text
+    path = tmp_path / "inf.step"
+    path.write_text(bad)
+    with pytest.raises(InputError, match=r"inf\.step: the surface has infinite or NaN control "
+                                         r"points or knots: a damaged number"):
+        cad.read_surface(path)

@@ -218,7 +218,8 @@ def from_occ(occ_surface) -> BladeSurface:
     Raises
     ------
     InputError
-        If the surface is rational with unequal weights (not supported), or periodic in v.
+        If the surface is rational with unequal weights (not supported), periodic in v, or has
+        non-finite poles or knots.
     """
     s = occ_surface
     if s.IsVPeriodic():
@@ -246,6 +247,10 @@ def from_occ(occ_surface) -> BladeSurface:
     vk, vm = knots(s.NbVKnots(), s.VKnot, s.VMultiplicity)
     tv = np.repeat(vk, vm)
     uk, um = knots(s.NbUKnots(), s.UKnot, s.UMultiplicity)
+    if not (np.isfinite(cp).all() and np.isfinite(uk).all() and np.isfinite(vk).all()):
+        # OCC reads an overflowing number such as 1.E400 as infinity without a message
+        raise InputError("the surface has infinite or NaN control points or knots: a damaged "
+                         "number in the file; export it again")
     if s.IsUPeriodic():
         period = uk[-1] - uk[0]
         flat = np.repeat(uk[:-1], um[:-1])  # one period: sum of the multiplicities = n_u poles
@@ -443,14 +448,74 @@ def _orient(surface: BladeSurface, face_reversed: bool) -> BladeSurface:
     return surface.reversed_u() if face_reversed else surface
 
 
+def _child_main(conn, fn, args) -> None:
+    import faulthandler
+
+    faulthandler.disable()  # a crash here is answered by the parent, not dumped on stderr
+    try:
+        conn.send((True, fn(*args)))
+    except BaseException as exc:  # noqa: BLE001 -- every outcome goes back to the parent
+        try:
+            conn.send((False, exc))
+        except Exception:  # an exception that does not pickle (OCC's own types)
+            conn.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+    finally:
+        conn.close()
+
+
+def _in_child(fn, *args):
+    """``fn(*args)`` in a forked child process, its result (or exception) sent back.
+
+    OCC's readers trust their input: fuzzing our own STEP files found two corruptions (an entity
+    pasted into another's argument list; a curve given a point's arguments) that its checks miss
+    and that end in SIGSEGV, and OCP does not expose ``OSD::SetSignal``, which would turn the
+    signal into a C++ exception. Read in a child, such a file kills the child only, and the
+    command answers with one line. The fork costs a few ms (the pages are shared copy-on-write);
+    where there is no fork (Windows), ``fn`` runs in this process.
+    """
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return fn(*args)
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child_main, args=(send, fn, args), daemon=True)
+    child.start()
+    send.close()
+    try:
+        ok, value = receive.recv()  # before join: a large result would fill the pipe
+    except EOFError:
+        ok, value = None, None
+    finally:
+        receive.close()
+        child.join()
+    if ok is None:
+        code = child.exitcode
+        how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+        raise InputError(f"{os.fspath(args[0])}: OpenCASCADE crashed reading the file ({how}): "
+                         "it is damaged; export it again")
+    if not ok:
+        raise value
+    return value
+
+
 def read_surfaces(path: PathLike) -> list[BladeSurface]:
     """Every B-spline (or Bezier) face of a STEP or IGES file, oriented outward.
+
+    The file is read in a child process (:func:`_in_child`): a file that crashes OCC's reader
+    is an InputError, not the death of the caller.
 
     Raises
     ------
     InputError
-        If the file cannot be read or holds no B-spline face.
+        If the file cannot be read, crashes the reader, or holds no B-spline face.
     """
+    _occ()  # imported before the fork, so that every child starts with it
+    return _in_child(_read_surfaces, path)
+
+
+def _read_surfaces(path: PathLike) -> list[BladeSurface]:
+    """:func:`read_surfaces` in this process."""
     from OCP.BRepAdaptor import BRepAdaptor_Surface
     from OCP.GeomAbs import GeomAbs_BezierSurface, GeomAbs_BSplineSurface
     from OCP.GeomConvert import GeomConvert
