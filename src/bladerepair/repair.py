@@ -170,11 +170,9 @@ def detect_defective(ordered: list[np.ndarray], *, ratio: float = 3.0) -> np.nda
     return (scores > ratio) & (scores > 2.0 * np.median(scores))
 
 
-def _gap_intervals(curve, points: np.ndarray, gaps) -> tuple:
-    """Parameter intervals on ``curve`` between the measured points that bound each gap."""
-    if not gaps:
-        return ()
-    u = bspline.project_points(curve, points).u
+def _gap_intervals(u: np.ndarray, gaps) -> tuple:
+    """Parameter intervals between the measured points that bound each gap, from the points'
+    parameters ``u`` on the section's curve (their projections)."""
     return tuple((float(u[i]), float(u[j])) for i, j in gaps)
 
 
@@ -190,14 +188,13 @@ def _part_at(section: Section, u: float) -> str:
     return section.part_names[0]
 
 
-def _count_on_part(section: Section, points: np.ndarray, name: str) -> int:
+def _count_on_part(section: Section, points: np.ndarray, u: np.ndarray, name: str) -> int:
     """The paper's m for a part: points it would hold at the measured spacing, gap included.
 
     Section 4 of the paper counts m points "taken on curve l at equal intervals"; a defective
     section lacks those in its gap, so m is the part length over the median spacing of the points
-    that do lie on it, plus one.
+    that do lie on it (``u``: their parameters on the section's curve), plus one.
     """
-    u = bspline.project_points(section.curve, points).u
     lo, hi = section.part_range(name)
     on = points[(u - lo) % 1.0 <= (hi - lo) % 1.0 + 1e-12]
     if len(on) < 2:
@@ -364,7 +361,7 @@ def _offset_trend(prior, points, feet, i: int, j: int):
 
 
 def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DENSITY,
-                neighbours: int = 4):
+                neighbours: int = 4, feet: np.ndarray | None = None):
     """Points of ``prior`` in each gap of the ordered measured ``points``, corrected by the
     measured points' offset trend (:func:`_offset_trend`): (one (n_g, 2) array per gap, in order
     along it; the largest hold-out miss of the fill's predictor over the gaps (mm), None if no
@@ -378,9 +375,11 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
     17 / 26 / 29 µm (compressor / turbine / fan), the interpolation error of the measured density
     itself at an edge (the section measured whole: 17 / 25 / 12-22 µm). On the sides density 3
     is as close as the prior: density 1 leaves 37 µm at the compressor's leading edge, 2 5-6 µm.
+    ``feet``: the points' parameters on ``prior`` if already projected.
     """
     m = len(points)
-    feet = bspline.project_points(prior, points).u
+    if feet is None:
+        feet = bspline.project_points(prior, points).u
     out, misses = [], []
     for i, j in gaps:
         before = points[np.arange(i - neighbours, i + 1) % m]
@@ -417,8 +416,9 @@ def _loft_fill(prior, points, camber, spine, gaps, height, *, exponent, tol, lea
         return None
     try:
         curve = prior(height)
-        fills, miss = _prior_fill(curve, points, gaps)
-        rms = float(np.sqrt(np.mean(bspline.project_points(curve, points).distance ** 2)))
+        foot = bspline.project_points(curve, points)
+        fills, miss = _prior_fill(curve, points, gaps, feet=foot.u)
+        rms = float(np.sqrt(np.mean(foot.distance ** 2)))
         after = [i % len(points) + 1 for i, _ in gaps]  # each gap's fill follows its point i
         cut = np.argsort(after, kind="stable")
         pieces, t_pieces, start = [], [], 0
@@ -668,10 +668,12 @@ def repair_blade(
     t0 = time.perf_counter()
     out = []
     band_l0 = []
+    # each section's measured points projected once: residuals, part counts and gap intervals
+    feet = [bspline.project_points((results[i]["section"] if i in results else sections[i]).curve,
+                                   ordered[i]) for i in range(n)]
     for b, r in results.items():
         sec = r["section"]
-        intervals = _gap_intervals(sec.curve, ordered[b], gaps[b])
-        for lo, hi in intervals:
+        for lo, hi in _gap_intervals(feet[b].u, gaps[b]):
             band_l0.append((b, lo, hi, bspline.arc_length(sec.curve, lo, lo + (hi - lo) % 1.0)))
     widest = max(band_l0, key=lambda x: x[3]) if band_l0 else None
     for idx in range(n):
@@ -690,13 +692,13 @@ def repair_blade(
             b, lo, hi, l0 = widest
             part_name = _part_at(results[b]["section"], _interval_midpoint(lo, hi))
             density = point_bounds(sec.part_length(part_name), l0, degree=bspline.DEGREE)
-            m = _count_on_part(sec, ordered[idx], part_name)
+            m = _count_on_part(sec, ordered[idx], feet[idx].u, part_name)
             if density.verdict(m) != "ok":
                 messages.append(
                     f"section {ids[idx]}: {m} points on the {part_name} part, "
                     f"{density.verdict(m)} for a {l0:.2f} mm defect (take "
                     f"{density.m_min_int}-{density.m_max_int})")
-        residual = float(bspline.project_points(sec.curve, ordered[idx]).distance.max())
+        residual = float(feet[idx].distance.max())
         out.append(SectionRepair(
             section_id=ids[idx], status=status, height=float(measurement.heights[idx]),
             section=sec, measured=ordered[idx],
@@ -708,7 +710,7 @@ def repair_blade(
             method=INTERPOLATED if r is None else r["method"],
             references=() if r is None else r["references"],
             density=density, density_points=m, defect_part=part_name,
-            gaps=_gap_intervals(sec.curve, ordered[idx], gaps[idx]) if status == REPAIRED else (),
+            gaps=_gap_intervals(feet[idx].u, gaps[idx]) if status == REPAIRED else (),
         ))
     timings["density"] = time.perf_counter() - t0
     return RepairResult(frame=frame, sections=tuple(out), mode=mode, status_detected=detected,
