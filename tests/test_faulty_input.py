@@ -174,6 +174,27 @@ def test_curve_crossing_finds_a_loop_and_not_a_simple_curve():
     assert np.allclose(curve_crossing(eight), (0.0, 0.0), atol=1e-6)
 
 
+def test_the_crossing_sweep_misses_no_pair_the_kd_tree_finds():
+    # curve_crossing decides by a sweep and reports by the KD-tree: the sweep's candidates must
+    # hold every pair within reach, on a blade's polygon and on scattered points alike
+    from scipy.spatial import cKDTree
+
+    from bladerepair.checks import _near_pairs
+    from bladerepair.section import fit_section
+
+    sim = _intact(2)
+    curve = fit_section(sim.points[sim.rows(sim.section_ids[0])][:, :2]).curve
+    rng = np.random.default_rng(2)
+    for mid in (curve(np.linspace(0, 1, 2000, endpoint=False)), rng.normal(size=(500, 2)),
+                rng.normal(size=(500, 2)) * [0.1, 3.0]):
+        r = float(np.median(np.linalg.norm(np.diff(mid, axis=0), axis=1)))
+        i, j = _near_pairs(mid, r)
+        swept = set(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist(), strict=True))
+        assert len(swept) == len(i)  # each pair once
+        assert set(map(tuple, cKDTree(mid).query_pairs(r, output_type="ndarray").tolist())) <= swept
+        assert np.all(np.abs(mid[i] - mid[j]) <= r)
+
+
 def test_single_section_is_refused(tmp_path, capsys):
     sim = _intact(2, seed=3)
     keep = sim.section_ids == 1

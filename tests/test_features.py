@@ -275,6 +275,63 @@ def test_curve_area_matches_its_polygon(fitted):
     assert bspline.arc_length(sec.curve) == pytest.approx(sec.length)
 
 
+def _full_disc_scan(curve, u, q, uq):
+    """``features._tangent_discs`` without its pruning: every (contact, sample) pair."""
+    p, n = features_module._inward(curve, u)
+    d = q[None, :, :] - p[:, None, :]
+    rho = features_module._disc_radii(d[..., 0], d[..., 1], n[:, None, 0], n[:, None, 1])
+    j = np.argmin(rho, axis=1)
+    rows, nq = np.arange(len(u)), len(q)
+    r0, r1, r2 = rho[rows, (j - 1) % nq], rho[rows, j], rho[rows, (j + 1) % nq]
+    with np.errstate(invalid="ignore"):
+        curv = r0 - 2 * r1 + r2
+        ok = np.isfinite(curv) & (curv > 0)
+        shift = np.where(ok, 0.5 * (r0 - r2) / np.where(ok, curv, 1.0), 0.0)
+        radius = np.where(ok, r1 - 0.25 * (r0 - r2) * shift, r1)
+    return radius, p + radius[:, None] * n, np.mod(uq[j] + shift * (uq[1] - uq[0]), 1.0)
+
+
+def test_pruned_disc_scan_is_the_full_scan(fitted):
+    # the pruning only skips samples that provably cannot be a contact's minimum: the same
+    # discs, bit for bit, as the scan over all 65 x 1024 pairs (noisy sections, contacts all
+    # round the section, where the discs are small near the edges and none exist at concave
+    # stretches, included)
+    uq = features_module._SCAN_U
+    u = np.linspace(0.0, 1.0, features_module._SCAN_CONTACTS, endpoint=False)
+    for rows in fitted.values():
+        for sec, _, _ in rows:
+            q = bspline._evaluate(sec.curve, uq)[0]
+            got = features_module._tangent_discs(sec.curve, u, q, uq)
+            for a, b in zip(got, _full_disc_scan(sec.curve, u, q, uq), strict=True):
+                assert np.array_equal(a, b)
+
+
+def test_registrable_is_whether_point_features_can_register(fitted):
+    # the input check's shortcut (the thickness only when an edge is missing) against the
+    # features it stands for, on sections with gaps here and there
+    rng = np.random.default_rng(5)
+    for name in PRESETS:
+        for sec, _, _ in fitted[name, 0.001]:
+            pts = sec.points
+            for _ in range(8):
+                start, width = rng.integers(len(pts)), rng.integers(3, len(pts) // 2)
+                keep = np.ones(len(pts), bool)
+                keep[(start + np.arange(width)) % len(pts)] = False
+                ordered = pts[keep][order_points(pts[keep])]
+                gaps = find_gaps(ordered)
+                t = features_module._camber_coordinates(ordered, features_module._spine(ordered))[0]
+                try:
+                    f = features_module._point_features(ordered, gaps, t)
+                except Exception as exc:  # the same failure from the shortcut
+                    with pytest.raises(type(exc)):
+                        features_module._registrable(ordered, gaps, t)
+                    continue
+                usable = (f.le_center is not None and f.te_center is not None
+                          or f.chord_direction is not None
+                          or f.max_thickness_direction is not None)
+                assert features_module._registrable(ordered, gaps, t) == usable
+
+
 def test_docstring_examples():
     failures, _ = doctest.testmod(features_module)
     assert failures == 0

@@ -155,8 +155,11 @@ def unit_warning(measurement) -> str | None:
     str or None
         Metres below :data:`METRE_CHORD`, inches below :data:`INCH_CHORD` (median section size).
     """
-    size = float(np.median(_section_sizes(measurement)))
-    label = _label(measurement)
+    return _unit_warning(_label(measurement), float(np.median(_section_sizes(measurement))))
+
+
+def _unit_warning(label: str, size: float) -> str | None:
+    """``unit_warning`` of a measurement whose median section size is ``size``."""
     if size < METRE_CHORD:
         unit, factor = "metres", "1000"
     elif size < INCH_CHORD:
@@ -216,7 +219,7 @@ def _one_sided(measurement, s: int) -> bool:
 def _check_defective(measurement, s: int) -> None:
     """Refuse a defective section that has no usable feature, or, repaired from one side only,
     whose gap the deformation cannot span."""
-    from bladerepair.features import _point_features
+    from bladerepair.features import _registrable
 
     label = _label(measurement)
     sid = int(measurement.section_ids[s])
@@ -239,15 +242,12 @@ def _check_defective(measurement, s: int) -> None:
                 f"'bladerepair plan --defect-width {chord:.1f}'")
     try:
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
-            features = _point_features(ordered, gaps, t)
+            usable = _registrable(ordered, gaps, t)
     except FitError:  # no edge runs with sides between them: no feature either
-        features = None
+        usable = False
     except (BladeRepairError, ValueError, np.linalg.LinAlgError):
         return  # the repair says what is wrong
-    if features is None or not (
-            (features.le_center is not None and features.te_center is not None)
-            or features.chord_direction is not None
-            or features.max_thickness_direction is not None):
+    if not usable:
         raise InputError(
             f"{label}: section {sid}: no usable feature on its sound points (neither both edge "
             "circles O1, O2, nor the chord, nor the maximum thickness), so it cannot be registered "
@@ -296,8 +296,8 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
             f"{label}: only one section (section {sid}); a repair needs at least two: a damaged "
             "section and an intact neighbour to deform, and the blade surface is lofted through "
             "two or more: measure the neighbouring sections too")
-    sizes = _section_sizes(measurement)
-    units = unit_warning(measurement)
+    chord = float(np.median(_section_sizes(measurement)))
+    units = _unit_warning(label, chord)
     if units is not None:
         warn(units)
     report = find_outliers(measurement)
@@ -313,21 +313,57 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
             _check_defective(measurement, s)
     checks = InputChecks(warnings=tuple(notes), outliers=report,
                          dropped=bool(drop_outliers and report.outliers),
-                         chord=float(np.median(sizes)))
+                         chord=chord)
     return measurement, checks
+
+
+def _near_pairs(mid: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (i, j) of the points ``mid`` at most ``r`` apart in x and in y (a superset of those
+    at most ``r`` apart): a sweep along the longer axis (the fewer candidates), vectorised."""
+    along = int(np.ptp(mid[:, 1]) > np.ptp(mid[:, 0]))
+    order = np.argsort(mid[:, along])
+    xs, ys = mid[order, along], mid[order, 1 - along]
+    start = np.arange(1, len(xs) + 1)  # each sorted point pairs with the next ones within r
+    count = np.searchsorted(xs, xs + r, side="right") - start
+    a = np.repeat(np.arange(len(xs)), count)
+    b = np.arange(len(a)) + np.repeat(start - (np.cumsum(count) - count), count)
+    keep = np.abs(ys[a] - ys[b]) <= r
+    return order[a[keep]], order[b[keep]]
+
+
+def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple:
+    """The non-adjacent pairs among the polygon's edge pairs (p[i] -> q[i], p[j] -> q[j]) and
+    whether each crosses (symmetric in i and j)."""
+    apart = np.abs(i - j)
+    keep = (apart > 1) & (apart < len(p) - 1)
+    i, j = i[keep], j[keep]
+
+    def orient(a, b, c):
+        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                       - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+    a, b, c, d = p[i], q[i], p[j], q[j]
+    return i, j, (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
 
 
 def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:
     """Where a closed planar curve crosses itself, or None.
 
     The curve is sampled densely (``samples_per_span`` points per knot span, at least 2000) and
-    the polygon's non-adjacent edges are tested for crossings (KD-tree on the edge midpoints,
-    then the orientation test on the candidate pairs; vectorised).
+    the polygon's non-adjacent edges are tested for crossings (edges whose midpoints are within
+    the longest edge of each other, then the orientation test on the candidate pairs;
+    vectorised).
 
     Returns
     -------
     (x, y) or None
-        A point of the first crossing found.
+        A point of the first crossing found (in the order of the edge pairs of a KD-tree on the
+        edge midpoints).
+
+    Raises
+    ------
+    ValueError
+        The curve has non-finite points.
 
     Examples
     --------
@@ -337,38 +373,32 @@ def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:
     >>> curve_crossing(interpolate_closed(np.c_[np.cos(t), np.sin(t)])) is None
     True
     >>> eight = interpolate_closed(np.c_[np.sin(t), np.sin(t) * np.cos(t)])
-    >>> [round(float(v), 6) for v in curve_crossing(eight)]
-    [0.0, 0.0]
+    >>> bool(np.allclose(curve_crossing(eight), (0.0, 0.0), atol=1e-9))  # at the origin
+    True
     """
     n = max(2000, samples_per_span * (len(curve.t) - 2 * curve.k - 1))
     u = np.linspace(0.0, 1.0, n, endpoint=False)
     lo, hi = curve.t[curve.k], curve.t[-curve.k - 1]
     p = np.asarray(curve(lo + (hi - lo) * u), dtype=np.float64)[:, :2]
+    if not np.isfinite(p).all():
+        raise ValueError("curve_crossing: the curve has non-finite points")
     q = np.roll(p, -1, axis=0)
     length = np.linalg.norm(q - p, axis=1)
-    pairs = cKDTree((p + q) / 2).query_pairs(float(length.max()) * (1 + 1e-9),
-                                            output_type="ndarray")
-    if pairs.size == 0:
+    mid = (p + q) / 2
+    reach = float(length.max()) * (1 + 1e-9)  # crossing edges have midpoints nearer than this
+    # Whether any edges cross: a sweep finds the candidate pairs 2x faster than a KD-tree.
+    if not _crossing_pairs(p, q, *_near_pairs(mid, reach))[2].any():
         return None
-    i, j = pairs[:, 0], pairs[:, 1]
-    apart = np.abs(i - j)
-    keep = (apart > 1) & (apart < n - 1)
-    i, j = i[keep], j[keep]
-
-    def orient(a, b, c):
-        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
-                       - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
-
-    a, b, c, d = p[i], q[i], p[j], q[j]
-    cross = (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
-    if not cross.any():
-        return None
+    # Which crossing to report (the rare case): the first in the KD-tree's order, as always.
+    pairs = cKDTree(mid).query_pairs(reach, output_type="ndarray")
+    i, j, cross = _crossing_pairs(p, q, pairs[:, 0], pairs[:, 1])
     k = int(np.flatnonzero(cross)[0])
+    a, b, c, d = p[i[k]], q[i[k]], p[j[k]], q[j[k]]
     # the intersection point of the two edges
-    r, s_ = b[k] - a[k], d[k] - c[k]
+    r, s_ = b - a, d - c
     denom = r[0] * s_[1] - r[1] * s_[0]
-    t = ((c[k] - a[k])[0] * s_[1] - (c[k] - a[k])[1] * s_[0]) / denom
-    x = a[k] + t * r
+    t = ((c - a)[0] * s_[1] - (c - a)[1] * s_[0]) / denom
+    x = a + t * r
     return float(x[0]), float(x[1])
 
 

@@ -72,8 +72,8 @@ _SCAN_CONTACTS = 65
 _SCAN_SAMPLES = 1024
 _SCAN_U = np.linspace(0.0, 1.0, _SCAN_SAMPLES, endpoint=False)
 _SCAN_U.flags.writeable = False
-#: Contacts per block of the disc scan (blocks of 16 x 1024 doubles stay in the cache).
-_DISC_BLOCK = 16
+#: Consecutive samples per block of the disc scan's pruning (divides ``_SCAN_SAMPLES``).
+_DISC_BLOCK = 32
 #: With a gap, the scanned discs this many steps either side of the thickest must touch sampled
 #: stretches only (5 % of the suction side each way).
 _MAX_NEIGHBOURS = 3
@@ -161,30 +161,46 @@ def _inward(curve: BSpline, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return p, np.column_stack([-t[:, 1], t[:, 0]])
 
 
+def _disc_radii(dx, dy, nx, ny) -> np.ndarray:
+    """Radii of the discs tangent at contacts with inward normals (nx, ny) through the points
+    offset (dx, dy) from them (broadcast): |d|^2 / (2 d.n), inf where d.n is not positive."""
+    num = dx * dx + dy * dy
+    den = 2.0 * (dx * nx + dy * ny)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
+
+
 def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray):
     """Largest discs inside the curve tangent to it at ``curve(u)``.
 
     A disc tangent at p with inward normal n passes through q for radius |q - p|^2 / (2 (q - p).n);
-    the largest disc inside is the smallest such radius over the curve (samples q). Returns the
-    radii (parabola-refined in the sample index), centres and the parameter of the other contact.
+    the largest disc inside is the smallest such radius over the curve (samples q, a multiple of
+    ``_DISC_BLOCK`` of them). Returns the radii (parabola-refined in the sample index), centres
+    and the parameter of the other contact.
     """
     p, n = _inward(curve, u)
-    # (contacts, samples) one coordinate at a time and a few contacts at a time: the same sums
-    # as einsum over a (contacts, samples, 2) array, bit for bit, 3x faster (cache-sized blocks)
-    qx, qy = q[:, 0], q[:, 1]
-    rho = np.empty((len(u), len(q)))
-    for a in range(0, len(u), _DISC_BLOCK):
-        b = slice(a, a + _DISC_BLOCK)
-        dx = qx[None, :] - p[b, None, 0]
-        dy = qy[None, :] - p[b, None, 1]
-        num = dx * dx + dy * dy
-        den = 2.0 * (dx * n[b, None, 0] + dy * n[b, None, 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rho[b] = np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
+    nu, nq = len(u), len(q)
+    # Exact pruning: the radius through q is at least |q - p| / 2, so a block of consecutive
+    # samples whose nearest possible point is farther from p than twice the radius through its
+    # centre sample cannot hold a row's minimum (nor tie it). Only the ~12 % of (contact, block)
+    # pairs left are scanned; the radii there are the same numbers as a full scan's.
+    blocks = q.reshape(-1, _DISC_BLOCK, 2)
+    mid = blocks[:, _DISC_BLOCK // 2]
+    spread = np.sqrt(np.max(np.sum((blocks - mid[:, None]) ** 2, axis=2), axis=1))
+    dx, dy = mid[None, :, 0] - p[:, None, 0], mid[None, :, 1] - p[:, None, 1]
+    bound = np.min(_disc_radii(dx, dy, n[:, None, 0], n[:, None, 1]), axis=1)
+    # 1e-9: the round-off of the distances and radii, generously
+    lower = np.sqrt(dx * dx + dy * dy) * (1 - 1e-9) - spread * (1 + 1e-9)
+    i, b = np.nonzero(lower <= 2 * (1 + 1e-9) * bound[:, None])
+    cols = b[:, None] * _DISC_BLOCK + np.arange(_DISC_BLOCK)
+    rho = np.full((nu, nq), np.inf)
+    rho[i[:, None], cols] = _disc_radii(q[cols, 0] - p[i, None, 0], q[cols, 1] - p[i, None, 1],
+                                        n[i, None, 0], n[i, None, 1])
     j = np.argmin(rho, axis=1)
-    rows = np.arange(len(u))
-    nq = len(q)
-    r0, r1, r2 = rho[rows, (j - 1) % nq], rho[rows, j], rho[rows, (j + 1) % nq]
+    # the samples either side of each minimum, for the parabola (they may be in pruned blocks)
+    side = np.stack([(j - 1) % nq, (j + 1) % nq])
+    r0, r2 = _disc_radii(q[side, 0] - p[:, 0], q[side, 1] - p[:, 1], n[:, 0], n[:, 1])
+    r1 = rho[np.arange(nu), j]
     with np.errstate(invalid="ignore"):  # inf - inf next to a contact with no disc: not used
         curv = r0 - 2 * r1 + r2
         ok = np.isfinite(curv) & (curv > 0)
@@ -288,7 +304,8 @@ def _edge(section: Section, name: str, gap_intervals) -> tuple[np.ndarray, float
     # a gap inside the edge, or one that starts at a join (the edge may go on into it)
     touching = any(min(abs(x - y) % 1.0, 1.0 - abs(x - y) % 1.0) < 1e-12
                    for a, b in gap_intervals for x in (a, b) for y in (lo, hi))
-    if len(sites) < 3 or touching or np.any(_in_intervals(np.linspace(lo, hi, 64), gap_intervals)):
+    if len(sites) < 3 or touching or (
+            gap_intervals and np.any(_in_intervals(np.linspace(lo, hi, 64), gap_intervals))):
         return None
     # the conic the fit found for this edge's points (section._split), else fitted here
     shape = section._parts.get((EDGE_SHAPE_KEY, name))
@@ -349,7 +366,8 @@ def _max_thickness(section: Section, gap_intervals, q=None):
     # pressure -> suction: x[0] was scanned on the suction side
     direction = p[0] - p[1]
     direction /= np.linalg.norm(direction)
-    if np.any(_in_intervals(np.linspace(0, 1, 512, endpoint=False), gap_intervals)):
+    if gap_intervals and np.any(_in_intervals(np.linspace(0, 1, 512, endpoint=False),
+                                              gap_intervals)):
         camber = None
     return diameter, centre, direction, camber
 
@@ -514,6 +532,24 @@ def _point_features(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=Non
                     exponent: float = 0.5) -> Features:
     """``point_features`` with the points' camber coordinate t already known (the ordering
     computes it: ``section._order``), so the spine is not fitted a second time."""
+    return _features(*_point_section(p, gaps, t, leading_edge_near=leading_edge_near,
+                                     exponent=exponent))
+
+
+def _registrable(p: np.ndarray, gaps, t: np.ndarray) -> bool:
+    """Whether ``_point_features(p, gaps, t)`` has a feature to register the section by: both
+    edge circles (the chord direction needs them too) or the maximum thickness. The thickness
+    is only measured when an edge is missing, the chord and the area never."""
+    section, intervals = _point_section(p, gaps, t)
+    if all(_edge(section, name, intervals) is not None for name in (LEADING_EDGE, TRAILING_EDGE)):
+        return True
+    return _max_thickness(section, intervals) is not None
+
+
+def _point_section(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=None,
+                   exponent: float = 0.5) -> tuple[Section, list[tuple[float, float]]]:
+    """The section through ordered points of a defective section and its gaps' parameter
+    intervals (``_point_features``)."""
     p = _as_points2(p, "points2")
     if len(p) < 10:
         raise InputError(f"a section needs at least 10 points, got {len(p)}")
@@ -522,4 +558,4 @@ def _point_features(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=Non
                             leading_edge_near=leading_edge_near, gaps=gaps)
     m = len(p)
     shifted = [((i - shift) % m, (j - shift) % m) for i, j in gaps]
-    return _features(section, _gap_intervals(section, shifted))
+    return section, _gap_intervals(section, shifted)

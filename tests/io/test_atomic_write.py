@@ -133,6 +133,19 @@ def test_json_is_strict_and_fails_before_touching_the_file(tmp_path):
     assert leftovers(tmp_path) == []
 
 
+def test_json_lists_holding_no_dict_are_on_one_line(tmp_path):
+    doc = {"knots": [0.0, 0.5, 1.0], "rows": [[1, 2], [3, 4]], "braces": ["{", ["}"]], "none": [],
+           "deep": [[{"x": [1.5, 2.5]}], 3], "parts": [{"name": "a"}]}
+    target = tmp_path / "doc.json"
+    atomic_write_json(target, doc)
+    text = target.read_text()
+    assert json.loads(text) == doc
+    for line in ('  "knots": [0.0, 0.5, 1.0],', '  "rows": [[1, 2], [3, 4]],',
+                 '  "braces": ["{", ["}"]],', '  "none": [],', '        "x": [1.5, 2.5]'):
+        assert line + "\n" in text
+    assert '  "deep": [\n    [\n      {\n' in text and '  "parts": [\n    {\n' in text
+
+
 def test_json_safe_then_json(tmp_path):
     obj = {
         "points": np.array([[1.0, np.nan], [np.inf, -2.5]]),

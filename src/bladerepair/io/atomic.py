@@ -254,7 +254,13 @@ def _dumps_indented(obj: Any, step: str, at: str) -> str:
         items = (f"{inner}{_LEAF(str(k))}: {_dumps_indented(v, step, inner)}"
                  for k, v in obj.items())
         return "{\n" + ",\n".join(items) + f"\n{at}}}"
-    if isinstance(obj, (list, tuple)) and obj and any(_holds_dict(v) for v in obj):
+    if isinstance(obj, (list, tuple)) and obj:
+        if not any(isinstance(v, dict) for v in obj):
+            # the one-line text unless a dict is nested deeper; a text without "{" holds none,
+            # which spares a call per number of the long lists of floats
+            text = _LEAF(obj)
+            if "{" not in text or not any(_holds_dict(v) for v in obj):
+                return text
         inner = at + step
         return ("[\n" + ",\n".join(inner + _dumps_indented(v, step, inner) for v in obj)
                 + f"\n{at}]")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bladerepair.features import section_features
+from bladerepair.features import Features, section_features
 from bladerepair.io.atomic import atomic_write, atomic_write_json, json_safe
 
 __all__ = ["sections_document", "summary_document", "write_sections_csv"]
@@ -46,16 +46,19 @@ def write_sections_csv(path, result, *, samples: int = 400, protected=()) -> Non
         fh.write(buf.getvalue())
 
 
-def _features_3d(feat: dict, frame, height: float) -> dict:
-    """Section features with points and directions mapped into 3D, ``None`` kept."""
-    out = {}
-    for key in CONTRACT_FEATURES + ("centroid", "area", "max_thickness_direction"):
-        value = feat.get(key)
-        if value is not None and key in _POINT_FEATURES:
-            value = frame.to_3d(np.asarray(value, float)[None, :], height)[0]
-        elif value is not None and key in _VECTOR_FEATURES:
-            value = frame.to_3d_vectors(np.asarray(value, float)[None, :])[0]
-        out[key] = value
+def _features_3d(features: Features, frame, height: float) -> dict:
+    """The contract's features, the centroid, area and thickness direction of a section, points
+    and directions mapped into 3D, ``None`` kept."""
+    out = {key: getattr(features, key)
+           for key in CONTRACT_FEATURES + ("centroid", "area", "max_thickness_direction")}
+    points = [key for key in _POINT_FEATURES if out[key] is not None]
+    vectors = [key for key in _VECTOR_FEATURES if out[key] is not None]
+    if points:
+        p3 = frame.to_3d(np.array([out[key] for key in points]), height)
+        out.update(zip(points, p3, strict=True))
+    if vectors:
+        v3 = frame.to_3d_vectors(np.array([out[key] for key in vectors]))
+        out.update(zip(vectors, v3, strict=True))
     return out
 
 
@@ -63,22 +66,19 @@ def sections_document(result) -> dict:
     """The ``sections.json`` document (contract section 2)."""
     sections = []
     for rep in result.sections:
-        parts = []
-        for name in rep.section.part_names:
-            spline = rep.section.part(name)
-            parts.append({
-                "name": name,
-                "degree": int(spline.k),
-                "knots": spline.t,
-                "control_points": result.frame.to_3d(np.asarray(spline.c), rep.height),
-            })
-        feat = section_features(rep.section).to_dict()
+        splines = [rep.section.part(name) for name in rep.section.part_names]
+        # every part's control points into 3D at once
+        ends = np.cumsum([len(spline.c) for spline in splines])[:-1]
+        control = np.split(result.frame.to_3d(np.concatenate([spline.c for spline in splines]),
+                                              rep.height), ends)
+        parts = [{"name": name, "degree": int(spline.k), "knots": spline.t, "control_points": c}
+                 for name, spline, c in zip(rep.section.part_names, splines, control, strict=True)]
         sections.append({
             "section": rep.section_id,
             "status": rep.status,
             "height": rep.height,
             "parts": parts,
-            "features": _features_3d(feat, result.frame, rep.height),
+            "features": _features_3d(section_features(rep.section), result.frame, rep.height),
         })
     return json_safe({"units": "mm", "sections": sections})
 
