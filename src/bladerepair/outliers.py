@@ -353,37 +353,39 @@ def _cubic_deviation(pts: np.ndarray, qi: np.ndarray, steps: np.ndarray, x0: np.
     r = len(qi)
     t = np.concatenate([np.zeros((r, 1)), np.cumsum(steps, axis=1)], axis=1)
     scale = np.where(t[:, -1] > 0, t[:, -1], 1.0)
-    tn = t / scale[:, None]
-    powers = np.arange(_WINDOW)
-    vander = tn[:, :, None] ** powers                      # (R, 4, 4)
-    bad = ~np.isfinite(vander).all(axis=(1, 2)) | (np.abs(np.linalg.det(vander)) < 1e-14)
-    vander[bad] = np.eye(_WINDOW)                          # not used (its row is not ok)
-    inverse = np.linalg.inv(vander)                        # interpolation: exactly 4 points
-    coef = inverse @ pts                                   # (R, 4, 2) monomial coefficients
+    t1, t2, t3 = (t[:, i] / scale for i in (1, 2, 3))    # the nodes 0 = t0 < t1 < t2 < t3 = 1
+    # The cubic in closed form (a batched 4 x 4 inverse costs several times more): Newton's
+    # divided differences, then the monomial coefficients; coordinates first, so that every
+    # operation runs over contiguous (2, R) arrays.
+    p0, p1, p2, p3 = pts.transpose(1, 2, 0)
+    q = qi.T
+    d01, d12, d23 = (p1 - p0) / t1, (p2 - p1) / (t2 - t1), (p3 - p2) / (t3 - t2)
+    d012, d123 = (d12 - d01) / t2, (d23 - d12) / (t3 - t1)
+    a3 = (d123 - d012) / t3
+    a2 = d012 - a3 * (t1 + t2)
+    a1 = d01 - d012 * t1 + a3 * (t1 * t2)
+    # the Vandermonde determinant prod (t_j - t_i): a degenerate window
+    det = t1 * t2 * t3 * (t2 - t1) * (t3 - t1) * (t3 - t2)
+    bad = ~(np.isfinite(t1) & np.isfinite(t2) & np.isfinite(t3)) | (np.abs(det) < 1e-14)
     x = x0 / scale
-
-    one, zero = np.ones(r), np.zeros(r)
-
-    def basis(x):  # the monomials and their first two derivatives at x, (R, 4) each
-        x2 = x * x
-        return (np.stack([one, x, x2, x**3], axis=1), np.stack([zero, one, 2.0 * x, 3.0 * x2], axis=1),
-                np.stack([zero, zero, 2.0 * one, 6.0 * x], axis=1))
-
     for _ in range(6):  # Newton on |c(x) - qi|^2 from the estimate: the foot of qi on the cubic
-        c0, c1, c2 = (np.einsum("ij,ijk->ik", b, coef) for b in basis(x))
-        res = c0 - qi
-        grad = np.einsum("ij,ij->i", res, c1)
-        hess = np.einsum("ij,ij->i", c1, c1) + np.einsum("ij,ij->i", res, c2)
+        res = ((a3 * x + a2) * x + a1) * x + p0 - q
+        c1 = (3.0 * a3 * x + 2.0 * a2) * x + a1
+        c2 = 6.0 * a3 * x + 2.0 * a2
+        grad = res[0] * c1[0] + res[1] * c1[1]
+        hess = c1[0] * c1[0] + c1[1] * c1[1] + res[0] * c2[0] + res[1] * c2[1]
         step = np.where(hess > 0, grad / np.where(hess > 0, hess, 1.0), 0.0)
-        x = np.clip(x - step, -0.5, 1.5)                   # extrapolation by half the span at most
-    b0, b1, _ = basis(x)
-    c0 = np.einsum("ij,ijk->ik", b0, coef)
-    c1 = np.einsum("ij,ijk->ik", b1, coef)
-    normal = np.stack([c1[:, 1], -c1[:, 0]], axis=1)      # outward for a counter-clockwise section
-    normal /= np.maximum(_norm(normal), 1e-300)[:, None]
-    deviation = np.where(bad, np.nan, np.einsum("ij,ij->i", qi - c0, normal))
-    weights = np.einsum("ij,ijk->ik", b0, inverse)
-    amplification = np.sqrt(1.0 + np.sum(weights**2, axis=1))
+        x = np.clip(x - step, -0.5, 1.5)                  # extrapolation by half the span at most
+    off = q - (((a3 * x + a2) * x + a1) * x + p0)
+    c1 = (3.0 * a3 * x + 2.0 * a2) * x + a1
+    # the normal (c1_y, -c1_x) is outward for a counter-clockwise section
+    length = np.maximum(_norm(c1.T), 1e-300)
+    deviation = np.where(bad, np.nan, (off[0] * c1[1] - off[1] * c1[0]) / length)
+    # the prediction's weights on the window's points: the Lagrange basis at the foot
+    g1, g2, g3 = x - t1, x - t2, x - t3
+    weights = (-g1 * g2 * g3 / (t1 * t2 * t3), x * g2 * g3 / (t1 * (t1 - t2) * (t1 - t3)),
+               x * g1 * g3 / (t2 * (t2 - t1) * (t2 - t3)), x * g1 * g2 / (t3 * (t3 - t1) * (t3 - t2)))
+    amplification = np.sqrt(1.0 + sum(w * w for w in weights))
     return deviation, amplification, t, x * scale
 
 
@@ -852,66 +854,120 @@ def _noise_estimate(d: SectionDeviations, start, size) -> float:
 # --- the other sections' evidence --------------------------------------------------------------
 
 
-def _cross_samples(q: np.ndarray, gaps, kept: np.ndarray):
-    """One section as seen by its neighbours: the closed centripetal quintic through its kept
-    ordered points, sampled nose to nose on each side at :data:`_CROSS_SAMPLES` cosine-spaced
-    arc-length fractions.
+def _cross_samples(sections):
+    """The sections as seen by their neighbours: for each (ordered points, gaps, kept), the closed
+    centripetal quintic through its kept ordered points, sampled nose to nose on each side at
+    :data:`_CROSS_SAMPLES` cosine-spaced arc-length fractions.
 
-    Returns samples (2F, 2), ``bad`` (2F,) (inside a gap), ``spread`` (2F,) (the normal distance
-    to the chord-length quintic through the same points, the interpolation's uncertainty between
-    its points), the two noses (2, 2), and ``near`` (2F,) (inside a gap or the step on either side
-    of it: step 6).
+    Returns, stacked over the S sections: samples (S, 2F, 2), ``bad`` (S, 2F) (inside a gap),
+    ``spread`` (S, 2F) (the normal distance to the chord-length quintic through the same points,
+    the interpolation's uncertainty between its points), the two noses (S, 2, 2), and ``near``
+    (S, 2F) (inside a gap or the step on either side of it: step 6). Only the curves and their
+    evaluation are per section; the arc length and the sampling run on all at once.
     """
-    idx = np.flatnonzero(kept)
-    p = q[idx]
-    u = bspline.parameterize(p, closed=True, exponent=0.5)
-    curve = bspline.interpolate_closed(p, u)
-    u1 = bspline.parameterize(p, closed=True, exponent=1.0)
-    chord = bspline.interpolate_closed(p, u1)
-    grid = np.arange(_CROSS_GRID) / _CROSS_GRID
-    pts = curve(grid)
-    a = int(np.argmax(_norm(p - p.mean(axis=0))))                    # an end of the chord
-    b = int(np.argmax(_norm(p - p[a])))                               # the other end
-    along = pts @ (p[b] - p[a])
-    ends = (int(np.argmin(along)), int(np.argmax(along)))
-    cum = np.zeros(_CROSS_GRID + 1)
-    np.cumsum(_norm(np.diff(np.vstack([pts, pts[:1]]), axis=0)), out=cum[1:])
-    length = cum[-1]
-    bad_grid = np.zeros(_CROSS_GRID, bool)
-    near_grid = np.zeros(_CROSS_GRID, bool)
-    pos = np.cumsum(kept) - 1                               # kept position of each point
-    for i, j in gaps:                                       # a loop over gaps, not points
-        a, b = pos[i] % len(u), (pos[j] + (not kept[j])) % len(u)
-        for lo, hi, mask in ((u[a], u[b], bad_grid),
-                             (u[(a - 1) % len(u)], u[(b + 1) % len(u)], near_grid)):
-            hi = hi + 1.0 if hi <= lo else hi
-            x = np.where(grid < lo, grid + 1.0, grid)
-            mask |= (x > lo) & (x < hi)
-    k = np.arange(_CROSS_SAMPLES) / _CROSS_SAMPLES
-    fractions = 0.5 * (1.0 - np.cos(np.pi * k))
-    ext = np.r_[cum[:-1], cum[:-1] + length, 2 * length]
-    at = []
-    for s0, s1 in (ends, ends[::-1]):
-        c0, c1 = cum[s0], cum[s1] + (length if s1 <= s0 else 0.0)
-        at.append(np.interp(c0 + fractions * (c1 - c0), ext, np.arange(2 * _CROSS_GRID + 1)))
-    at = np.concatenate(at)
-    uu = np.mod(at / _CROSS_GRID, 1.0)
-    samples = curve(uu)
-    d1 = curve(uu, 1)
-    normal = np.column_stack([d1[:, 1], -d1[:, 0]]) / _norm(d1)[:, None]
-    other = chord(np.interp(uu, np.r_[u, 1.0], np.r_[u1, 1.0]))
-    spread = np.abs(np.einsum("ij,ij->i", other - samples, normal))
-    lo = np.floor(at).astype(np.int64) % _CROSS_GRID
-    hi = np.ceil(at).astype(np.int64) % _CROSS_GRID
-    bad = bad_grid[lo] | bad_grid[hi]
-    return samples, bad, spread, pts[list(ends)], near_grid[lo] | near_grid[hi]
+    n, g, f = len(sections), _CROSS_GRID, _CROSS_SAMPLES
+    grid = np.arange(g) / g
+    pts = np.empty((n, g, 2))
+    direction = np.empty((n, 2))
+    bad_grid = np.zeros((n, g), bool)
+    near_grid = np.zeros((n, g), bool)
+    fits = []
+    for r, (q, gaps, kept) in enumerate(sections):
+        p = q[kept]
+        u = bspline.parameterize(p, closed=True, exponent=0.5)
+        u1 = bspline.parameterize(p, closed=True, exponent=1.0)
+        curve = bspline.interpolate_closed(p, u)
+        fits.append((curve, bspline.interpolate_closed(p, u1), np.append(u, 1.0), np.append(u1, 1.0)))
+        pts[r] = curve(grid)
+        a = int(np.argmax(_norm(p - p.mean(axis=0))))                # an end of the chord
+        direction[r] = p[int(np.argmax(_norm(p - p[a])))] - p[a]     # towards the other end
+        pos = np.cumsum(kept) - 1                                    # kept position of each point
+        for i, j in gaps:                                            # a loop over gaps, not points
+            a, b = pos[i] % len(u), (pos[j] + (not kept[j])) % len(u)
+            for lo, hi, mask in ((u[a], u[b], bad_grid[r]),
+                                 (u[(a - 1) % len(u)], u[(b + 1) % len(u)], near_grid[r])):
+                hi = hi + 1.0 if hi <= lo else hi
+                x = np.where(grid < lo, grid + 1.0, grid)
+                mask |= (x > lo) & (x < hi)
+    along = np.einsum("sgd,sd->sg", pts, direction)
+    ends = np.stack([np.argmin(along, axis=1), np.argmax(along, axis=1)], axis=1)  # (S, 2)
+    cum = np.zeros((n, g + 1))
+    np.cumsum(_norm(np.diff(pts, axis=1, append=pts[:, :1])), axis=1, out=cum[:, 1:])
+    length = cum[:, -1:]
+    rows = np.arange(n)[:, None]
+    # side 1 from the first nose to the second, side 2 back
+    c0, c1 = cum[rows, ends], cum[rows, ends[:, ::-1]]
+    c1 = c1 + np.where(ends[:, ::-1] <= ends, length, 0.0)
+    fractions = 0.5 * (1.0 - np.cos(np.pi * (np.arange(f) / f)))
+    x = (c0[:, :, None] + fractions * (c1 - c0)[:, :, None]).reshape(n, 2 * f)
+    ext = np.concatenate([cum[:, :-1], cum[:, :-1] + length, 2 * length], axis=1)
+    index = np.arange(2 * g + 1)
+    at = np.stack([np.interp(x[r], ext[r], index) for r in range(n)])
+    uu = np.mod(at / g, 1.0)
+    samples, d1, other = (np.empty((n, 2 * f, 2)) for _ in range(3))
+    for r, (curve, chord, u, u1) in enumerate(fits):
+        samples[r] = curve(uu[r])
+        d1[r] = curve(uu[r], 1)
+        other[r] = chord(np.interp(uu[r], u, u1))
+    off = other - samples
+    spread = np.abs(off[..., 0] * d1[..., 1] - off[..., 1] * d1[..., 0]) / _norm(d1)
+    lo = np.floor(at).astype(np.int64) % g
+    hi = np.ceil(at).astype(np.int64) % g
+    bad = np.take_along_axis(bad_grid, lo, 1) | np.take_along_axis(bad_grid, hi, 1)
+    near = np.take_along_axis(near_grid, lo, 1) | np.take_along_axis(near_grid, hi, 1)
+    return samples, bad, spread, pts[rows, ends], near
+
+
+@dataclass(frozen=True)
+class _Curves:
+    """Every section as seen by its neighbours (:func:`_cross_samples`), the sections' samples in
+    the same order (by the noses: samples correspond by index); rows of a section without a curve
+    (fewer than 8 kept points) are unused. ``kept`` per section the points in its curve, ``fitted``
+    the rows as :func:`_cross_samples` returned them (reused where ``kept`` is unchanged)."""
+
+    kept: list
+    has: np.ndarray
+    fitted: tuple
+    samples: np.ndarray
+    bad: np.ndarray
+    spread: np.ndarray
+    near: np.ndarray
+
+
+def _section_curves(prepared, flags, previous: _Curves | None = None) -> _Curves:
+    """The sections' curves without their ``flags`` (per section (m,) bool), ``prepared`` as in
+    :func:`find_outliers`; only the sections whose flags differ from ``previous`` are refitted."""
+    n, f = len(prepared), _CROSS_SAMPLES
+    kept = [~flag for flag in flags]
+    has = np.array([k.sum() >= 8 for k in kept])
+    if previous is None:
+        fitted = (np.zeros((n, 2 * f, 2)), np.zeros((n, 2 * f), bool), np.zeros((n, 2 * f)),
+                  np.zeros((n, 2, 2)), np.zeros((n, 2 * f), bool))
+        redo = has
+    else:
+        fitted = tuple(x.copy() for x in previous.fitted)
+        redo = has & np.array([not np.array_equal(a, b) for a, b in zip(kept, previous.kept,
+                                                                          strict=True)])
+    redo = np.flatnonzero(redo)
+    if redo.size:
+        new = _cross_samples([(prepared[s][2], prepared[s][3], kept[s]) for s in redo])
+        for x, y in zip(fitted, new, strict=True):
+            x[redo] = y
+    samples, bad, spread, noses, near = (x.copy() for x in fitted)
+    if has.any():  # turn every section's samples to start at the first section's first nose
+        ref = noses[np.argmax(has)]
+        flip = has & (_norm(noses[:, 0] - ref[0]) > _norm(noses[:, 0] - ref[1]))
+        for x in (samples, bad, spread, near):
+            x[flip] = np.roll(x[flip], -f, axis=1)
+    return _Curves(kept=kept, has=has, fitted=fitted, samples=samples, bad=bad, spread=spread,
+                   near=near)
 
 
 def _polyline_offsets(polys, qs):
     """Signed normal distance (positive outside a counter-clockwise polyline) of points from a
     closed polyline, and the index of the nearer end of the nearest segment, for pairs of
     polylines ``polys`` and point sets ``qs`` at once (one tree: each set sees only its own
-    polyline). Returns a list of (offset, vertex), (len(q),) each."""
+    polyline). Returns offset and vertex over the point sets one after the other."""
     sizes = np.array([len(p) for p in polys], dtype=np.int64)
     counts = np.array([len(q) for q in qs], dtype=np.int64)
     poly, q = np.concatenate(polys), np.concatenate(qs)
@@ -943,18 +999,46 @@ def _polyline_offsets(polys, qs):
         best = np.where(closer, dist, best)
         offset = np.where(closer, np.einsum("ij,ij->i", q - foot, normal), offset)
         vertex = np.where(closer, np.where(t < 0.5, a, b), vertex)
-    ends = np.cumsum(counts)
-    return [(offset[e - c:e], vertex[e - c:e]) for c, e in zip(counts, ends, strict=True)]
+    return offset, vertex
 
 
-def _lagrange(heights: np.ndarray, h: float) -> np.ndarray:
-    """Weights of the polynomial through values at ``heights``, evaluated at ``h``."""
-    diff = h - heights
-    w = np.empty(len(heights))
-    for i in range(len(heights)):
-        others = np.delete(np.arange(len(heights)), i)
-        w[i] = np.prod(diff[others] / (heights[i] - heights[others]))
-    return w
+def _lagrange(heights: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """(P, K): weights of the polynomials through values at ``heights`` (P, K), evaluated at
+    ``h`` (P,)."""
+    others = ~np.eye(heights.shape[1], dtype=bool)           # each weight's product over j != i
+    num = np.where(others, (h[:, None] - heights)[:, None, :], 1.0)
+    den = np.where(others, heights[:, :, None] - heights[:, None, :], 1.0)
+    return np.prod(num / den, axis=2)
+
+
+def _prediction(curves: _Curves, heights: np.ndarray, sets: np.ndarray, at: np.ndarray):
+    """The cubics in height through the sections ``sets`` (P, 2c) at the heights ``at`` (P,):
+    samples (P, 2F, 2), ``bad`` (any of them in a gap), spread (P, 2F) (their spreads weighted by
+    ``|w|``), ``near`` (any of them at a gap), and the amplification ``sqrt(1 + sum w^2)`` (P,)."""
+    w = _lagrange(heights[sets], heights[at])
+    cols = range(sets.shape[1])
+    poly = sum(w[:, j, None, None] * curves.samples[sets[:, j]] for j in cols)
+    spread = sum(np.abs(w[:, j, None]) * curves.spread[sets[:, j]] for j in cols)
+    bad = np.logical_or.reduce(curves.bad[sets], axis=1)
+    near = np.logical_or.reduce(curves.near[sets], axis=1)
+    return poly, bad, spread, near, np.sqrt(1.0 + np.sum(w**2, axis=1))
+
+
+def _cross_tests(curves, heights, sets, at, points, sigma: float, absolute: float):
+    """The cross-section test of point sets ``points`` (P of them, (m_p, 2) each), each against
+    the prediction of its section ``at`` from the sections ``sets`` (:func:`_prediction`).
+    Returns deviation, threshold (infinite where the prediction is inside a gap), the foot's sample
+    index and ``near`` at the foot, each over the point sets one after the other."""
+    poly, bad, spread, near, amplification = _prediction(curves, heights, sets, at)
+    offset, vertex = _polyline_offsets(list(poly), points)
+    row = np.repeat(np.arange(len(points)), [len(p) for p in points])
+    deviation = np.where(bad[row, vertex], np.nan, offset)
+    limit = np.maximum.reduce([np.full(len(row), CROSS_FLOOR * absolute),
+                               CROSS_NOISE_FACTOR * sigma * amplification[row],
+                               CROSS_MODEL_FACTOR * spread[row, vertex]])
+    good = np.isfinite(deviation)
+    return (np.where(good, deviation, 0.0), np.where(good, limit, np.inf), vertex,
+            near[row, vertex])
 
 
 def _fallback_sets(cover, s: int, at: np.ndarray):
@@ -975,26 +1059,23 @@ def _fallback_sets(cover, s: int, at: np.ndarray):
     return np.concatenate([below[:, ::-1], above], axis=1), ok
 
 
-def _fallback(seen, own, points, heights, untested, sigma: float, absolute: float):
+def _fallback(curves: _Curves, own, points, heights, untested, sigma: float, absolute: float):
     """Step 6: the cross-section test of the points that the adjacent sections leave untested or
     test poorly (the nearest sample of their prediction in or next to an adjacent section's gap):
     each point predicted from the nearest :data:`CROSS_SECTIONS` sections on either side that
     cover its place, the same cubic in height (uneven spacing: the Lagrange weights).
 
-    ``seen``/``own`` as in :func:`_cross_deviations`, ``points`` each section's ordered points,
+    ``own`` as in :func:`_cross_deviations`, ``points`` each section's ordered points,
     ``untested`` per section (m,) bool (the points to test) or None. Returns per section None or
     (deviation, threshold, vertex, nearest (m, 2): the sections next to it in the prediction),
     over all its points, an infinite threshold where the point is not tested here.
     """
-    n = len(seen)
+    n = len(points)
     c = CROSS_SECTIONS
-    cover = np.zeros((n, 2 * _CROSS_SAMPLES), bool)
-    for k, x in enumerate(seen):
-        if x is not None:
-            bad = x[4].copy()
-            for shift in range(1, _FALLBACK_MARGIN + 1):
-                bad |= np.roll(x[4], shift) | np.roll(x[4], -shift)
-            cover[k] = ~bad
+    bad = curves.near.copy()
+    for shift in range(1, _FALLBACK_MARGIN + 1):
+        bad |= np.roll(curves.near, shift, axis=1) | np.roll(curves.near, -shift, axis=1)
+    cover = curves.has[:, None] & ~bad
     jobs = []                                               # (section, its points, sections)
     for s, need in enumerate(untested):
         if need is None or own[s] is None or not need.any():
@@ -1009,97 +1090,62 @@ def _fallback(seen, own, points, heights, untested, sigma: float, absolute: floa
     out = [None] * n
     if not jobs:
         return out
-    preds = []
-    for s, _, key in jobs:
-        w = _lagrange(heights[key], heights[s])
-        poly = np.einsum("k,kjd->jd", w, np.array([seen[k][0] for k in key]))
-        bad = np.logical_or.reduce([seen[k][1] for k in key])
-        spread = np.einsum("k,kj->j", np.abs(w), np.array([seen[k][2] for k in key]))
-        preds.append((poly, bad, spread, w))
-    offsets = _polyline_offsets([x[0] for x in preds], [points[s][idx] for s, idx, _ in jobs])
-    for (s, idx, key), (_, bad, spread, w), (offset, vertex) in zip(jobs, preds, offsets,
-                                                                     strict=True):
+    deviation, threshold, where, _ = _cross_tests(
+        curves, heights, np.array([key for *_, key in jobs]), np.array([s for s, *_ in jobs]),
+        [points[s][idx] for s, idx, _ in jobs], sigma, absolute)
+    stop = 0
+    for s, idx, key in jobs:
         if out[s] is None:
-            m = len(untested[s])
+            m = len(points[s])
             out[s] = (np.zeros(m), np.full(m, np.inf), np.zeros(m, np.int64),
                       np.full((m, 2), -1, np.int64))
-        deviation, threshold, where, nearest = out[s]
-        good = ~bad[vertex]
-        amplification = np.sqrt(1.0 + np.sum(w**2))
-        limit = np.maximum.reduce([
-            np.full(len(idx), CROSS_FLOOR * absolute),
-            np.full(len(idx), CROSS_NOISE_FACTOR * sigma * amplification),
-            CROSS_MODEL_FACTOR * spread[vertex]])
-        deviation[idx] = np.where(good, offset, 0.0)
-        threshold[idx] = np.where(good, limit, np.inf)
-        where[idx] = vertex
-        nearest[idx] = key[[c - 1, c]]
+        part = slice(stop, stop + len(idx))
+        stop += len(idx)
+        for x, value in zip(out[s], (deviation[part], threshold[part], where[part],
+                                     key[[c - 1, c]]), strict=True):
+            x[idx] = value
     return out
 
 
-def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float):
+def _cross_deviations(prepared, heights, curves: _Curves, sigma: float, absolute: float):
     """Each point's deviation from its section as predicted by the sections around it.
 
-    ``prepared`` as in :func:`find_outliers`, ``heights`` theirs, ``flags_in`` the in-section
-    stage's flags per section (left out of the neighbours' curves). Returns per section
-    (deviation, threshold, position, nearest), each (m,) or None where the section is not tested
-    (an infinite threshold for a point not tested); ``position`` is the foot's sample index
-    (sections' samples correspond by index), ``nearest`` (m, 2) the sections next to the point in
-    its prediction (the adjacent ones, or those of :func:`_fallback`); and per section the sample
-    index of each of its points on its own samples (None where it has none).
+    ``prepared`` as in :func:`find_outliers`, ``heights`` theirs, ``curves`` their curves
+    (:func:`_section_curves`). Returns per section (deviation, threshold, position, nearest), each
+    (m,) or None where the section is not tested (an infinite threshold for a point not tested);
+    ``position`` is the foot's sample index (sections' samples correspond by index), ``nearest``
+    (m, 2) the sections next to the point in its prediction (the adjacent ones, or those of
+    :func:`_fallback`); and per section the sample index of each of its points on its own samples
+    (None where it has none).
     """
     n = len(prepared)
-    seen = [_cross_samples(ordered, gaps, ~flag) if len(ordered) - flag.sum() >= 8 else None
-            for (_, _, ordered, gaps), flag in zip(prepared, flags_in, strict=True)]
-    ref = next((x[3] for x in seen if x is not None), None)
-    for k, x in enumerate(seen):  # every section's samples in the same order (by the noses)
-        if x is not None and np.linalg.norm(x[3][0] - ref[0]) > np.linalg.norm(x[3][0] - ref[1]):
-            seen[k] = (*(np.roll(y, -_CROSS_SAMPLES, axis=0) for y in x[:3]), x[3][::-1],
-                       np.roll(x[4], -_CROSS_SAMPLES))
-    # where each section's own points sit along its samples (for comparing sections by place),
-    # and each section's offsets from its prediction: one batch of polyline offsets
-    mine = [k for k, x in enumerate(seen) if x is not None]
-    predicted = []                                          # (s, prediction, weights)
     c = CROSS_SECTIONS
-    for s in range(n):
-        near = list(range(s - c, s)) + list(range(s + 1, s + c + 1))
-        if s - c < 0 or s + c >= n or any(seen[k] is None for k in near) or seen[s] is None:
-            continue
-        w = _lagrange(heights[near], heights[s])
-        poly = np.zeros((2 * _CROSS_SAMPLES, 2))
-        bad = np.zeros(2 * _CROSS_SAMPLES, bool)
-        by_gap = np.zeros(2 * _CROSS_SAMPLES, bool)
-        spread = np.zeros(2 * _CROSS_SAMPLES)
-        for wk, k in zip(w, near, strict=True):
-            samples, bad_k, spread_k, _, near_k = seen[k]
-            poly += wk * samples
-            bad |= bad_k
-            by_gap |= near_k
-            spread += abs(wk) * spread_k
-        predicted.append((s, (poly, bad, spread, by_gap), w))
-    offsets = _polyline_offsets([seen[k][0] for k in mine] + [x[1][0] for x in predicted],
-                                [prepared[k][2] for k in mine]
-                                + [prepared[s][2] for s, *_ in predicted]) if mine else []
+    points = [x[2] for x in prepared]
+    mine = np.flatnonzero(curves.has)
+    # where each section's own points sit along its samples (for comparing sections by place)
     own = [None] * n
-    for k, (_, vertex) in zip(mine, offsets, strict=False):
-        own[k] = vertex
-    out = [None] * n
+    if mine.size:
+        vertex = _polyline_offsets(list(curves.samples[mine]), [points[k] for k in mine])[1]
+        for k, v in zip(mine, np.split(vertex, np.cumsum([len(points[k]) for k in mine])[:-1]),
+                        strict=True):
+            own[k] = v
     untested = [None if x is None else np.ones(len(x), bool) for x in own]
-    for (s, (_, bad, spread, by_gap), w), (offset, vertex) in zip(predicted, offsets[len(mine):],
-                                                                 strict=True):
-        untested[s] = by_gap[vertex]
-        m = len(offset)
-        deviation = np.where(bad[vertex], np.nan, offset)
-        amplification = np.sqrt(1.0 + np.sum(w**2))
-        threshold = np.maximum.reduce([
-            np.full(m, CROSS_FLOOR * absolute), np.full(m, CROSS_NOISE_FACTOR * sigma * amplification),
-            CROSS_MODEL_FACTOR * spread[vertex]])
-        threshold = np.where(np.isfinite(deviation), threshold, np.inf)
-        deviation = np.where(np.isfinite(deviation), deviation, 0.0)
-        out[s] = (deviation, threshold, vertex, np.tile([s - 1, s + 1], (m, 1)))
+    out = [None] * n
+    # the sections with c sections on either side: from the adjacent ones
+    tested = np.array([s for s in range(c, n - c) if curves.has[s - c:s + c + 1].all()],
+                      dtype=np.int64)
+    if tested.size:
+        sets = tested[:, None] + np.r_[-c:0, 1:c + 1]
+        results = _cross_tests(curves, heights, sets, tested, [points[s] for s in tested],
+                               sigma, absolute)
+        stops = np.cumsum([len(points[s]) for s in tested])[:-1]
+        for s, deviation, threshold, where, by_gap in zip(
+                tested, *(np.split(x, stops) for x in results), strict=True):
+            untested[s] = by_gap
+            out[s] = (deviation, threshold, where, np.tile([s - 1, s + 1], (len(where), 1)))
     # step 6: the points at or next to an adjacent section's gap, from the sections that cover
     # the place
-    extra = _fallback(seen, own, [x[2] for x in prepared], heights, untested, sigma, absolute)
+    extra = _fallback(curves, own, points, heights, untested, sigma, absolute)
     for s, e in enumerate(extra):
         if e is None:
             continue
@@ -1112,28 +1158,47 @@ def _cross_deviations(prepared, heights, flags_in, sigma: float, absolute: float
     return out, own
 
 
+def _around(own, values, sections: np.ndarray, position: np.ndarray):
+    """For points whose neighbour in a prediction is section ``sections[i]`` and whose foot is
+    sample ``position[i]``: that section's ``values`` (per section, one per point) at its 4
+    points nearest the place by sample index (2 before, 2 after, round the section), (N, 4), and
+    (N,) bool: which points have such a section (one with its own points placed, ``own``)."""
+    f2 = 2 * _CROSS_SAMPLES
+    size = np.array([0 if o is None else len(o) for o in own], dtype=np.int64)
+    start = np.r_[0, np.cumsum(size)[:-1]]
+    placed = [k for k, o in enumerate(own) if o is not None]
+    order = [np.argsort(own[k], kind="stable") for k in placed]
+    # one sorted key for all sections: section * 2F + sample index
+    key = np.concatenate([k * f2 + own[k][o] for k, o in zip(placed, order, strict=True)])
+    value = np.concatenate([values[k][o] for k, o in zip(placed, order, strict=True)])
+    valid = (sections >= 0) & (sections < len(own))
+    valid[valid] = size[sections[valid]] > 0
+    k = sections[valid]
+    at = np.searchsorted(key, k * f2 + position[valid]) - start[k]
+    return value[start[k, None] + (at[:, None] + np.arange(-2, 2)) % size[k, None]], valid
+
+
 def _cross_clears(cross, own, flags, absolute: float) -> list:
     """The in-section flags that the other sections clear (step 7): per section (m,) bool, the
     flagged points whose cross-section deviation is under :data:`CROSS_CLEARS` ``* absolute``
     where no section next to the point in its prediction has a flagged point at that place (left
     out of its curve, which is then off there)."""
-    out = []
-    for c, flag in zip(cross, flags, strict=True):
-        if c is None or not flag.any():
-            out.append(np.zeros(len(flag), bool))
-            continue
-        clear = flag & np.isfinite(c[1]) & (np.abs(c[0]) < CROSS_CLEARS * absolute)
-        for col in range(c[3].shape[1]):
-            for k in np.unique(c[3][clear, col]):
-                if not 0 <= k < len(cross) or own[k] is None:
-                    continue
-                rows = clear & (c[3][:, col] == k)
-                order = np.argsort(own[k], kind="stable")
-                place, fk = own[k][order], flags[k][order]
-                at = np.searchsorted(place, c[2][rows])
-                around = np.stack([fk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
-                clear[rows] &= ~around.any(axis=1)
-        out.append(clear)
+    out = [np.zeros(len(flag), bool) for flag in flags]
+    tested = [s for s, (c, flag) in enumerate(zip(cross, flags, strict=True))
+              if c is not None and flag.any()]
+    if not tested:
+        return out
+    # every such section's points at once
+    clear = np.concatenate([flags[s] & np.isfinite(cross[s][1])
+                            & (np.abs(cross[s][0]) < CROSS_CLEARS * absolute) for s in tested])
+    position = np.concatenate([cross[s][2] for s in tested])
+    nearest = np.concatenate([cross[s][3] for s in tested])
+    for col in range(nearest.shape[1]):
+        around, valid = _around(own, flags, nearest[:, col], position)
+        clear[np.flatnonzero(valid)[around.any(axis=1)]] = False
+    for s, part in zip(tested, np.split(clear, np.cumsum([len(flags[s]) for s in tested])[:-1]),
+                       strict=True):
+        out[s] = part
     return out
 
 
@@ -1148,27 +1213,23 @@ def _cross_flags(cross, own, inside):
     for c, r_in in zip(cross, inside, strict=True):
         r_in = r_in / CROSS_EXPLAINS
         ratios.append(r_in if c is None else np.maximum(r_in, np.abs(c[0]) / c[1]))
-    flags = []
-    for c in cross:
-        if c is None:
-            flags.append(None)
-            continue
-        r = np.abs(c[0]) / c[1]
-        flag = r > 1.0
-        for shift in (1, 2):
-            flag &= (r >= np.roll(r, shift)) & (r >= np.roll(r, -shift))
-        for col in range(c[3].shape[1]):
-            for k in np.unique(c[3][:, col]):
-                if not 0 <= k < len(cross) or own[k] is None:
-                    continue
-                rows = c[3][:, col] == k
-                order = np.argsort(own[k], kind="stable")
-                place, rk = own[k][order], ratios[k][order]
-                at = np.searchsorted(place, c[2][rows])
-                around = np.stack([rk[(at + d) % len(place)] for d in (-2, -1, 0, 1)], axis=1)
-                flag[rows] &= r[rows] > around.max(axis=1)
-        flags.append(flag)
-    return flags
+    tested = [c for c in cross if c is not None]
+    if not tested:
+        return [None] * len(cross)
+    # every tested section's points at once
+    sizes = np.array([len(c[0]) for c in tested])
+    start, size = np.repeat(np.r_[0, np.cumsum(sizes)[:-1]], sizes), np.repeat(sizes, sizes)
+    r = np.concatenate([np.abs(c[0]) / c[1] for c in tested])
+    position = np.concatenate([c[2] for c in tested])
+    nearest = np.concatenate([c[3] for c in tested])
+    flag = r > 1.0
+    for shift in (1, 2):
+        flag &= (r >= r[_cyclic(start, size, -shift)]) & (r >= r[_cyclic(start, size, shift)])
+    for col in range(nearest.shape[1]):
+        around, valid = _around(own, ratios, nearest[:, col], position)
+        flag[valid] &= r[valid] > around.max(axis=1)
+    parts = iter(np.split(flag, np.cumsum(sizes)[:-1]))
+    return [None if c is None else next(parts) for c in cross]
 
 
 def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
@@ -1234,11 +1295,13 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                    size, sigma, absolute)
     n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
-    cross, own = _cross_deviations(prepared, heights, flags, sigma, absolute)
+    curves = _section_curves(prepared, flags)
+    cross, own = _cross_deviations(prepared, heights, curves, sigma, absolute)
     cleared = _cross_clears(cross, own, flags, absolute)
     if any(x.any() for x in cleared):  # back into the neighbours' curves, and tested again
         flags = [f & ~x for f, x in zip(flags, cleared, strict=True)]
-        cross, own = _cross_deviations(prepared, heights, flags, sigma, absolute)
+        curves = _section_curves(prepared, flags, curves)
+        cross, own = _cross_deviations(prepared, heights, curves, sigma, absolute)
     inside = np.where(d.testable, np.abs(d.deviation) / threshold, 0.0)
     extras = _cross_flags(cross, own, [inside[a:b] for a, b in bounds])
     outliers = []
