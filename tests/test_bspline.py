@@ -141,3 +141,88 @@ def test_property_interpolation_through_random_points(m, seed):
     scale = max(1.0, np.abs(pts).max())
     assert np.abs(s(u) - pts).max() < 1e-9 * scale
     assert np.allclose(s(0.0, 1), d[0], atol=1e-6) and np.allclose(s(1.0, 2), d[3], atol=1e-5)
+
+
+def test_derivative_evaluation_matches_scipy_for_any_orders():
+    closed = bs.interpolate_closed(_ellipse_points(30))
+    pts = np.cumsum(np.random.default_rng(5).uniform(0.5, 1.5, (12, 2)), axis=0)
+    open_ = bs.interpolate(pts, start=([1, 0], [0, 1]), end=([1, 1], [0, 0]))
+    u = np.random.default_rng(6).uniform(-0.1, 1.1, 300)
+    for s in (closed, open_):
+        x = np.mod(u, 1.0) if bs.is_closed(s) else u
+        for nus in [(1,), (1, 2), (0, 1, 2), (2, 0), (0, 1, 2, 3, 4, 5, 6), (4, 7)]:
+            got = bs._evaluate(s, x, nus)
+            for g, nu in zip(got, nus, strict=True):
+                assert np.allclose(g, s(x, nu), rtol=1e-11, atol=1e-9 * 10**nu), nus
+
+
+def test_arc_length_table_on_open_curve_with_empty_spans():
+    pts = np.c_[np.linspace(0, 4, 9), np.sin(np.linspace(0, 4, 9))]
+    s = bs.interpolate(pts, start=([2, 1], [0, 0]), end=([2, -1], [0, 0]))  # clamped: k empty spans
+    u, cum = bs.arc_length_table(s)
+    x = np.linspace(0, 1, 200_001)
+    dense = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(s(x), axis=0), axis=1))])
+    assert np.abs(cum - np.interp(u, x, dense)).max() < 1e-8
+    assert abs(bs.arc_length(s) - dense[-1]) < 1e-6  # 8 nodes a whole span: less accurate
+
+
+def test_closed_interpolant_is_scipys_periodic_spline():
+    from scipy.interpolate import make_interp_spline
+
+    pts = _ellipse_points(47, seed=3)
+    u = bs.parameterize(pts, closed=True)
+    ours = bs.interpolate_closed(pts, u)
+    ref = make_interp_spline(np.append(u, 1.0), np.vstack([pts, pts[:1]]), k=5, bc_type="periodic")
+    assert np.array_equal(ours.t, ref.t)
+    assert np.abs(ours.c - ref.c).max() < 1e-11
+
+
+def test_repeated_projection_direct_and_tree_seeds_agree():
+    pts = _ellipse_points(50, a=20, b=0.8)
+    q = np.random.default_rng(7).normal(size=(400, 2)) * [15, 2]
+    first = [bs.project_points(bs.interpolate_closed(pts), p) for p in (q[:3], q)]
+    s = bs.interpolate_closed(pts)
+    bs.project_points(s, q[3:])  # a first projection of many points: direct
+    tree = bs.project_points(s, q)  # repeated and many points: the curve's KD-tree
+    small = bs.project_points(s, q[:3])  # few points: direct again
+    assert np.allclose(tree.u, first[1].u, atol=1e-12) and np.allclose(small.u, first[0].u, atol=1e-12)
+
+
+def test_power_basis_values_and_truncated_powers():
+    s = bs.interpolate(np.c_[np.linspace(0, 1, 12), np.sin(np.linspace(0, 3, 12))])
+    t, k = s.t, s.k
+    span = np.flatnonzero(t[k:-k - 1] < t[k + 1:-k]) + k  # the non-empty spans
+    full = bs._power_basis(t, k, span)
+    # the first power coefficients are the same numbers whatever the number asked for
+    assert np.array_equal(bs._power_basis(t, k, span, 1), full[:, :1])
+    assert np.array_equal(bs._power_basis(t, k, span, 3), full[:, :3])
+    # the polynomials are scipy's basis functions on each span
+    h = np.linspace(0, 1, 7)
+    x = t[span][:, None] + (t[span + 1] - t[span])[:, None] * h[None, :]
+    ours = np.einsum("rps,hp->srh", full, h[:, None] ** np.arange(k + 1))
+    design = bs.BSpline.design_matrix(np.minimum(x.ravel(), t[-k - 1]), t, k).toarray()
+    cols = span[:, None] - k + np.arange(k + 1)
+    ref = design.reshape(len(span), len(h), -1)[np.arange(len(span))[:, None], :, cols]
+    assert np.abs(ours - ref).max() < 1e-14
+
+
+def test_blocked_nearest_sample_is_the_nearest():
+    rng = np.random.default_rng(11)
+    th = np.linspace(0, 2 * np.pi, 9601)
+    samples = np.c_[(40 + 4 * np.sin(7 * th)) * np.cos(th) + 300, 25 * np.sin(th) - 120]
+    q = np.vstack([samples[rng.integers(0, 9601, 60)] + rng.normal(scale=sc, size=(60, 2))
+                   for sc in (0.0, 1e-7, 0.3, 30.0, 1e4)])
+    terms = bs._brute_terms(samples)
+    assert terms[3] is not None  # blocks
+    got = bs._nearest_brute(terms, q)
+    d2 = ((samples[None] - q[:, None]) ** 2).sum(axis=2)
+    rows = np.arange(len(q))
+    assert np.all(d2[rows, got] <= d2.min(axis=1) * (1 + 1e-12) + 1e-18)
+    assert np.array_equal(got, bs._nearest_brute(terms[:3] + (None,), q))  # all compared
+
+
+def test_seed_samples_are_the_curve():
+    s = bs.interpolate_closed(_ellipse_points(50))
+    for window in (None, (0.9, 1.2)):
+        seeds = bs._seeds(s, 16, window)
+        assert np.abs(seeds.samples - s(bs._wrap(s, seeds.dense))).max() < 1e-13

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
-from scipy.linalg import solve_banded
-from scipy.sparse import csr_matrix
+from scipy.linalg import LinAlgError
+from scipy.linalg.lapack import dgbsv
 from scipy.spatial import cKDTree
 
 from bladerepair.errors import FitError, InputError
@@ -219,12 +219,12 @@ def _periodic_knots(x: np.ndarray, k: int) -> np.ndarray:
     data sites, extended by k on each side with the spacings round the circle."""
     n = len(x)
     dx = np.diff(x)
-    t = np.zeros(n + 2 * k)
-    t[k:-k] = x
-    for i in range(k):
-        t[k - i - 1] = t[k - i] - dx[-(i % (n - 1)) - 1]
-        t[-k + i] = t[-k + i - 1] + dx[i % (n - 1)]
-    return t
+    i = np.arange(k)
+    # t[k - i - 1] = t[k - i] - dx[-(i % (n - 1)) - 1] and t[-k + i] = t[-k + i - 1] + dx[i % (n - 1)]
+    # in turn: accumulate performs the same subtractions and additions in the same order
+    left = np.subtract.accumulate(np.concatenate([x[:1], dx[-(i % (n - 1)) - 1]]))[1:]
+    right = np.add.accumulate(np.concatenate([x[-1:], dx[i % (n - 1)]]))[1:]
+    return np.concatenate([left[::-1], x, right])
 
 
 def _periodic_interpolant(u: np.ndarray, pts: np.ndarray, k: int) -> BSpline:
@@ -236,48 +236,53 @@ def _periodic_interpolant(u: np.ndarray, pts: np.ndarray, k: int) -> BSpline:
     the band; ordering rows and unknowns round the cycle as 0, m-1, 1, m-2, ... makes it an
     ordinary band of half-width 2 (k+1)/2, solved by LAPACK gbsv in O(m k^2). scipy's periodic
     path (Woodbury on the cyclic band) takes 3.6x the time at m = 50 (671 against 185 µs);
-    every section fit, loft fill and height prior calls this.
+    every section fit, loft fill and height prior calls this. The band storage is filled
+    directly and gbsv called as ``solve_banded`` calls it, without its argument handling.
     """
     m = len(u)
     if k % 2 == 0 or m < 4 * k:
         return make_interp_spline(np.append(u, 1.0), np.vstack([pts, pts[:1]]), k=k,
                                   bc_type="periodic")
     t = _periodic_knots(np.append(u, 1.0), k)
-    base = BSpline.construct_fast(t, np.zeros((m + k, 1)), k, extrapolate="periodic")
-    first, vals = _local_basis(base, u)
+    # the basis functions i .. i + k at u_i = t[k + i], the start of span k + i (only their
+    # values: the curve's evaluation tables are built if and when it is evaluated)
+    vals = _power_basis(t, k, np.arange(k, k + m), 1)[:, 0].T
     shift = (k - 1) // 2
-    a = np.zeros((m, m))
-    a[np.arange(m)[:, None], np.mod(first[:, None] + np.arange(-shift, k + 1 - shift)[None, :], m)] \
-        = vals
-    fold, rows, cols, valid, band = _fold_cyclic(m, k - shift)
-    ab = np.where(valid, a[rows, cols], 0.0)
-    e = np.empty_like(pts)
-    e[fold] = solve_banded((band, band), ab, pts[fold], check_finite=False)
-    d = np.roll(e, shift, axis=0)  # d_j = e_(j - shift)
-    return BSpline.construct_fast(t, np.concatenate([d, d[:k]]), k, extrapolate="periodic")
+    fold, band, entries, coef_index = _fold_cyclic(m, k - shift, shift, k)
+    ab = np.zeros((3 * band + 1, m))
+    ab[entries] = vals
+    x, info = dgbsv(band, band, ab, pts[fold], overwrite_ab=True, overwrite_b=True)[2:]
+    if info != 0:
+        raise LinAlgError("singular matrix")
+    return BSpline.construct_fast(t, x[coef_index], k, extrapolate="periodic")
 
 
 _CYCLIC_CACHE: dict = {}
 
 
-def _fold_cyclic(m: int, reach: int):
-    """(fold, rows, cols, valid, band) for a cyclic band of entries (i, j) with |i - j| <= reach
-    round the cycle of m: ``fold[p]`` is the cycle index at position p (0, m-1, 1, m-2, ...),
-    the folded matrix has half-width ``band = 2 reach``, and ``a[rows, cols]`` (where ``valid``)
-    is its band storage for ``solve_banded``: ab[band + p - q, q] = a[fold[p], fold[q]]."""
-    key = (m, reach)
+def _fold_cyclic(m: int, reach: int, shift: int, k: int):
+    """(fold, band, entries, coef_index) for a cyclic band of entries (i, j) with |i - j| <=
+    reach round the cycle of m: ``fold[p]`` is the cycle index at position p (0, m-1, 1, m-2,
+    ...), the folded matrix has half-width ``band = 2 reach``, ``ab[entries] = vals`` stores
+    the (m, k+1) basis values of ``_periodic_interpolant`` in gbsv's band storage ab (3 band + 1,
+    m), and the solution x in folded order gives the padded coefficients ``x[coef_index]``
+    (c_j = e_(j - shift mod m), e_i = x[pos[i]] with pos the inverse of fold, j = 0..m+k-1)."""
+    key = (m, reach, shift, k)
     if key not in _CYCLIC_CACHE:
         if len(_CYCLIC_CACHE) >= 64:  # one entry per point count seen: keep it bounded
             _CYCLIC_CACHE.clear()
         fold = np.empty(m, dtype=np.int64)
         fold[0::2] = np.arange((m + 1) // 2)
         fold[1::2] = m - 1 - np.arange(m // 2)
+        pos = np.empty(m, dtype=np.int64)
+        pos[fold] = np.arange(m)
         band = 2 * reach
-        q = np.arange(m)[None, :]
-        p = q + np.arange(-band, band + 1)[:, None]  # ab row band + p - q  <->  offset p - q
-        valid = (p >= 0) & (p < m)
-        p = np.clip(p, 0, m - 1)
-        _CYCLIC_CACHE[key] = (fold, fold[p], fold[np.broadcast_to(q, p.shape)], valid, band)
+        # row i's values vals[i, r] sit in unknown column (i + r - shift) mod m; in the folded
+        # order they are the entries (pos[i], q) of a band matrix, stored at
+        # ab[band + pos[i] - q, q] below the band rows gbsv keeps for the LU's fill
+        q = pos[np.mod(np.arange(m)[:, None] + np.arange(-shift, k + 1 - shift)[None, :], m)]
+        _CYCLIC_CACHE[key] = (fold, band, (2 * band + pos[:, None] - q, q),
+                              pos[np.mod(np.arange(m + k) - shift, m)])
     return _CYCLIC_CACHE[key]
 
 
@@ -294,18 +299,17 @@ def _clamped_piece(spline: BSpline, knots: np.ndarray) -> np.ndarray:
     kd, p = _power_form(spline)
     k = kd.k
     n = len(knots) - k - 1
-    i = np.arange(n)
-    j = np.clip(i + (k + 1) // 2, k, n - 1)  # a non-empty span of the clamped vector
+    j = np.minimum(np.maximum(np.arange(n) + (k + 1) // 2, k), n - 1)  # a non-empty span
     x0, w = knots[j], knots[j + 1] - knots[j]
-    args = knots[i[:, None] + np.arange(1, k + 1)[None, :]]
-    h = (args - x0[:, None]) / w[:, None]
-    e = np.zeros((n, k + 1))
-    e[:, 0] = 1.0
+    args = knots[np.arange(1, k + 1)[:, None] + np.arange(n)]  # (k, n): knots[i + 1 .. i + k]
+    h = (args - x0) / w
+    e = np.zeros((k + 1, n))
+    e[0] = 1.0
     for col in range(k):
-        e[:, 1:] += h[:, col : col + 1] * e[:, :-1]
-    e /= _BINOMIAL[k, : k + 1]
+        e[1:] += h[col] * e[:-1]
+    e /= _BINOMIAL[k, : k + 1, None]
     span = kd.locate(x0 + 0.5 * w)[0]  # the curve's span there (wrapped for a closed curve)
-    return np.einsum("nm,nmd->nd", e, p[span])
+    return np.einsum("mn,nmd->nd", e, np.take(p, span, axis=0))
 
 
 #: _BINOMIAL[k, m] = C(k, m).
@@ -391,20 +395,20 @@ def _project_family(curve: BSpline, q: np.ndarray, c: np.ndarray, initial, *,
                     per_span: int = 16, iterations: int = 12):
     """``project_points(with_control_points(curve, c), q, initial=initial)`` without building
     the curve: for loops over many control-point sets with one knot vector (the deformation's).
-    The same operations (tables and samples from the knots' cached maps, the same seeds and
-    iteration), so the same feet. Returns (u, foot, tangent, distance, basis (N, n_c)), the
-    basis matrix of the feet (``basis_matrix(curve, u)``) from the iteration's last spans.
+    The same operations (tables and samples from the knots' cached maps and the power form, the
+    same seeds and iteration), so the same feet. Returns (u, foot, tangent, distance, basis
+    (N, n_c)), the basis matrix of the feet (``basis_matrix(curve, u)``) from the iteration's
+    last spans.
     """
     kd = _knots(curve)
     k = kd.k
     closed = kd.periodic
     c2 = np.concatenate([c, c[:k]]) if closed else np.asarray(c, dtype=np.float64)
-    d = c2.shape[1]
-    table = np.matmul(kd.derivative_map(4), c2[kd.index]).reshape(len(kd.scale), k + 1, 4 * d)
-    dense, cap, seed_basis = _seed_grid(curve, per_span, None)
-    samples = seed_basis @ c2
+    table = kd.derivative_table(c2, 4)
+    dense, cap = _seed_grid(curve, per_span, None)
+    samples = _grid_samples(kd, np.matmul(kd.coef_t, c2[kd.index]), per_span)  # as _power_form
     if len(q) * len(dense) <= _BRUTE_PAIRS:
-        nearest = _nearest_brute(samples, q)
+        nearest = _nearest_brute(_brute_terms(samples), q)
     else:
         nearest = cKDTree(samples).query(q)[1]
     u0 = None if initial is None else np.asarray(initial, dtype=np.float64).reshape(-1)
@@ -441,13 +445,12 @@ class Projection:
 
 
 def _dense_parameters(spline: BSpline, per_span: int, window=None) -> np.ndarray:
-    t = spline.t
-    a, b = domain(spline)
-    knots = np.unique(t[(t >= a) & (t <= b)])
+    kd = _knots(spline)
+    knots = kd.breaks
     if window is not None:
         lo, hi = window
-        if is_closed(spline):  # a window may run over the period end
-            period = b - a
+        if kd.periodic:  # a window may run over the period end
+            period = kd.b - kd.a
             knots = np.concatenate([knots - period, knots, knots + period])
         inside = knots[(knots > lo) & (knots < hi)]
         knots = np.concatenate([[lo], inside, [hi]])
@@ -474,64 +477,48 @@ def _cached(spline: BSpline) -> dict:
 # scipy's BSpline.__call__ costs ~50-90 µs a call whatever the number of points (argument checks,
 # copies), and ``derivative()`` ~100 µs; projection and the deformation call them hundreds of
 # times per section. On each knot span a degree-k curve is a polynomial, so once per knot vector
-# we take the Taylor coefficients of the k + 1 nonzero basis functions at every span's left end
-# (Piegl & Tiller's DersBasisFuns, exact), and once per curve their combination with the control
-# points: evaluating (and differentiating) at N parameters is then one gather and a Horner scheme.
+# we take the power coefficients of the k + 1 nonzero basis functions on every span (the Cox-de
+# Boor recursion on coefficients, ``_power_basis``), and once per curve their combination with the
+# control points: evaluating (and differentiating) at N parameters is then one gather and one
+# contraction with the powers of h (``_apply``).
 # The variable is normalised to the span, h = (x - t_s) / (t_{s+1} - t_s) in [0, 1], which keeps the
 # coefficients O(|c|); the result agrees with scipy's de Boor evaluation to ~1e-13 relative (tested).
 
 _KNOTS_CACHE: dict = {}
-#: Knot vectors kept (~0.2 MB each for a 60-span section: basis coefficients, seed basis); a
+#: Knot vectors kept (~0.1 MB each for a 60-span section: basis coefficients, derivative maps); a
 #: repair uses one per section and per knot insertion, a batch blade after blade.
 _KNOTS_CACHE_SIZE = 128
 
 
-def _ders_basis(t: np.ndarray, k: int, span: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
-    """(n + 1, k + 1, N): the d-th derivative of basis function ``span - k + r`` at x, ``[d, r]``
-    (The NURBS Book, Algorithm A2.3, vectorised over the points)."""
-    m = x.shape[0]
-    ndu = np.empty((k + 1, k + 1, m))
-    ndu[0, 0] = 1.0
-    left = np.empty((k + 1, m))
-    right = np.empty((k + 1, m))
-    for j in range(1, k + 1):
-        left[j] = x - t[span + 1 - j]
-        right[j] = t[span + j] - x
-        saved = np.zeros(m)
-        for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]
-            temp = ndu[r, j - 1] / ndu[j, r]
-            ndu[r, j] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
-    ders = np.zeros((n + 1, k + 1, m))
-    ders[0] = ndu[:, k]
-    n = min(n, k)
-    a = np.empty((2, k + 1, m))
-    for r in range(k + 1):
-        s1, s2 = 0, 1
-        a[0, 0] = 1.0
-        for kk in range(1, n + 1):
-            d = np.zeros(m)
-            rk, pk = r - kk, k - kk
-            if r >= kk:
-                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
-                d = a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = kk - 1 if r - 1 <= pk else k - r
-            for j in range(j1, j2 + 1):
-                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
-                d = d + a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                a[s2, kk] = -a[s1, kk - 1] / ndu[pk + 1, r]
-                d = d + a[s2, kk] * ndu[r, pk]
-            ders[kk, r] = d
-            s1, s2 = s2, s1
-    factor = k
-    for kk in range(1, n + 1):
-        ders[kk] *= factor
-        factor *= k - kk
-    return ders
+def _power_basis(t: np.ndarray, k: int, span: np.ndarray, powers: int | None = None) -> np.ndarray:
+    """(k + 1, P, S): ``[r, p]`` the coefficient of h^p (p < P = ``powers``, default k + 1: all)
+    in basis function ``span - k + r`` on the non-empty knot span [t_span, t_span+1), h = (x -
+    t_span) / (t_span+1 - t_span); P = 1 gives the functions' values at t_span.
+
+    The Cox-de Boor recursion (The NURBS Book, Algorithm A2.2) carried out on the functions'
+    power coefficients, vectorised over the spans and the functions of one degree: from degree
+    p - 1 to p each function N (of knots t_i .. t_i+p) splits as N / (t_i+p - t_i) times
+    (h - tau_i) for itself and (tau_i+p - h) for its left neighbour, tau the knots in units of the
+    span (the denominators are at least the span's width: no empty intervals). A coefficient
+    depends on those of no higher power, so fewer powers are the same numbers for less work.
+    """
+    n_pow = k + 1 if powers is None else powers
+    w = t[span + 1] - t[span]
+    tau = (t[np.arange(-k, k + 2)[:, None] + span] - t[span]) / w  # (2k + 2, S): t[span - k ..]
+    o = np.zeros((k + 1, n_pow, len(span)))
+    o[0, 0] = 1.0
+    for p in range(1, k + 1):
+        # o[:p, :p] holds the degree p - 1 functions span - p + 1 + r, r = 0..p-1 (row p and
+        # column p, which degree p adds, are still zero)
+        c0, c1 = min(p, n_pow), min(p + 1, n_pow)
+        right, left = tau[k + 1 : k + 1 + p, None], tau[k + 1 - p : k + 1, None]
+        quot = o[:p, :c0] / (right - left)
+        np.multiply(right, quot, out=o[:p, :c0])
+        o[1 : p + 1, :c0] -= left * quot
+        if c1 > 1:  # the products with h
+            o[:p, 1:c1] -= quot[:, : c1 - 1]
+            o[1 : p + 1, 1:c1] += quot[:, : c1 - 1]
+    return o
 
 
 class _Knots:
@@ -540,9 +527,10 @@ class _Knots:
     Spans are numbered j = 0..S-1 for the knot intervals [t_{k+j}, t_{k+j+1}) of the domain (S =
     n - k, n the number of coefficients); ``coef[j, i, p]`` is the p-th Taylor coefficient, in
     the normalised span variable h, of basis function ``j + i`` (zero on empty spans).
+    ``breaks`` are the distinct knots in the domain, the ends of its non-empty spans.
     """
 
-    __slots__ = ("t", "k", "n", "periodic", "a", "b", "inner", "left", "scale", "coef",
+    __slots__ = ("t", "k", "n", "periodic", "a", "b", "inner", "left", "scale", "breaks", "coef",
                  "coef_t", "index", "shift", "shift_factor", "scale_powers", "cache")
 
     def __init__(self, t: np.ndarray, k: int, periodic: bool):
@@ -557,42 +545,46 @@ class _Knots:
         self.inner = t[k + 1 : n]  # searchsorted(inner, x, "right") = j, clipped to the end spans
         self.left = t[span].copy()
         self.scale = np.where(live, 1.0 / np.where(live, width, 1.0), 0.0)
+        self.breaks = np.append(self.left[live], self.b)
         coef = np.zeros((len(span), k + 1, k + 1))
-        if np.any(live):
-            s = span[live]
-            ders = _ders_basis(t, k, s, t[s], k)  # (p, i, s)
-            fact = np.cumprod(np.r_[1.0, np.arange(1, k + 1)])
-            coef[live] = (np.transpose(ders, (2, 1, 0))
-                          * (width[live][:, None] ** np.arange(k + 1) / fact)[:, None, :])
+        if live.any():
+            coef[live] = _power_basis(t, k, span[live]).transpose(2, 0, 1)
         self.coef = coef
         self.coef_t = np.ascontiguousarray(coef.transpose(0, 2, 1))  # [j, p, i]
         self.index = span[:, None] - k + np.arange(k + 1)[None, :]  # (S, k+1) padded coefficients
-        # derivative-table layout (see _table): entry [p, nu] takes power coefficient p + nu
+        # derivative-table layout (see _table): entry [nu, p] takes power coefficient p + nu
         rows = k + 1
-        pn = np.arange(k + 1)[:, None] + np.arange(rows)[None, :]
+        pn = np.arange(rows)[:, None] + np.arange(k + 1)[None, :]
         self.shift = np.minimum(pn, k)
-        self.shift_factor = np.where(pn <= k, _FALLING[np.arange(rows)[None, :], np.minimum(pn, 15)],
-                                     0.0)  # (p, nu): (p + nu)! / p!
+        self.shift_factor = np.where(pn <= k, _FALLING[np.arange(rows)[:, None], np.minimum(pn, 15)],
+                                     0.0)  # (nu, p): (p + nu)! / p!
         self.scale_powers = self.scale[:, None] ** np.arange(rows)[None, :]  # (S, nu)
         self.cache = {}
 
     def derivative_map(self, rows: int) -> np.ndarray:
-        """(S, (k+1) rows, k+1): maps a span's control points to its derivative table (``_table``):
-        entry [j, p * rows + nu, i] = coef[j, i, p + nu] (p + nu)! / p! scale_j^nu."""
+        """(S, rows (k+1), k+1): maps a span's control points to its derivative table (``_table``):
+        entry [j, nu * (k+1) + p, i] = coef[j, i, p + nu] (p + nu)! / p! scale_j^nu."""
         key = ("derivative map", rows)
         if key not in self.cache:
             k = self.k
-            fac = self.shift_factor[None, :, :rows] * self.scale_powers[:, None, :rows]  # (S,p,nu)
-            m = self.coef_t[:, self.shift[:, :rows], :] * fac[..., None]  # (S, p, nu, i)
-            self.cache[key] = np.ascontiguousarray(m.reshape(len(self.scale), (k + 1) * rows, k + 1))
+            fac = self.shift_factor[None, :rows, :] * self.scale_powers[:, :rows, None]  # (S,nu,p)
+            m = self.coef_t.take(self.shift[:rows], axis=1)  # (S, nu, p, i), contiguous
+            m *= fac[..., None]
+            self.cache[key] = m.reshape(len(self.scale), rows * (k + 1), k + 1)
         return self.cache[key]
+
+    def derivative_table(self, c: np.ndarray, rows: int) -> np.ndarray:
+        """(S, rows d, k+1): the derivative table (``_table``) of the padded coefficients c (n, d)."""
+        s_count, k1, d = len(self.scale), self.k + 1, c.shape[1]
+        q = np.matmul(self.derivative_map(rows), c[self.index]).reshape(s_count, rows, k1, d)
+        return np.ascontiguousarray(q.swapaxes(2, 3)).reshape(s_count, rows * d, k1)
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(j, h): span number and normalised position of parameters x (wrapped when periodic;
         an open curve is extrapolated by its end spans, as scipy does)."""
         if self.periodic:
             x = np.mod(x, self.b) if self.a == 0.0 else self.a + np.mod(x - self.a, self.b - self.a)
-        j = np.searchsorted(self.inner, x, side="right")
+        j = self.inner.searchsorted(x, side="right")
         return j, (x - self.left[j]) * self.scale[j]
 
 
@@ -639,24 +631,30 @@ def _power_form(spline: BSpline) -> tuple[_Knots, np.ndarray]:
 
 
 def _table(spline: BSpline, rows: int) -> tuple[_Knots, np.ndarray]:
-    """(knot data, Q) with Q[j, p] (S, k+1, R * d), R >= rows, the coefficients of h^p in the
-    curve's derivatives 0..R-1 on span j (the chain rule's span scale folded in): derivatives
-    0..rows-1 at h are ``h^(0..k) @ Q[j][:, :rows * d]``, one gather and one product for all of
-    them. One table per curve (R = max(4, rows): what projection needs), cached."""
+    """(knot data, Q) with Q[j, nu * d + e, p] (S, R * d, k+1), R >= rows, the coefficient of
+    h^p in coordinate e of the curve's nu-th derivative on span j (the chain rule's span scale
+    folded in): derivatives 0..rows-1 at h are ``Q[j][:rows * d] @ h^(0..k)``, one gather and
+    one product for all of them (``_apply``). One table per curve (R = max(4, rows): what
+    projection needs), cached."""
     entry = _cached(spline)
     tab = entry.get("table")
     if tab is None or tab[2] < rows:
         kd = _knots(spline)
-        k = kd.k
-        big = min(max(4, rows), k + 1)
+        big = min(max(4, rows), kd.k + 1)
         c = np.asarray(spline.c, dtype=np.float64)
-        c2 = c.reshape(c.shape[0], -1)
-        s_count, d = len(kd.scale), c2.shape[1]
-        # Q[j, p, nu] = P[j, p + nu] (p + nu)! / p! scale_j^nu (zero for p + nu > k), with P the
+        # Q[j, nu, p] = P[j, p + nu] (p + nu)! / p! scale_j^nu (zero for p + nu > k), with P the
         # power form: linear in the span's k + 1 control points through a matrix of the knots
-        q = np.matmul(kd.derivative_map(big), c2[kd.index])  # (S, (k+1) big, d)
-        tab = entry["table"] = (kd, q.reshape(s_count, k + 1, big * d), big)
+        tab = entry["table"] = (kd, kd.derivative_table(c.reshape(c.shape[0], -1), big), big)
     return tab[0], tab[1]
+
+
+def _apply(table: np.ndarray, j: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """(N, C): the table rows (S, C, p+1) of spans j as polynomials of degree p, evaluated at h.
+
+    ``take`` gathers ~6x faster than fancy indexing (and ~5x faster again for a few points
+    from a contiguous table), and the contraction over the contiguous last axis ~2x faster than
+    a stack of (1, p+1) @ (p+1, C) products."""
+    return np.einsum("ncp,np->nc", table.take(j, axis=0), _power_rows(h, table.shape[2] - 1))
 
 
 def _power_rows(h: np.ndarray, k: int) -> np.ndarray:
@@ -670,20 +668,28 @@ def _power_rows(h: np.ndarray, k: int) -> np.ndarray:
     return hp.T
 
 
-def _derivatives_at(spline: BSpline, x: np.ndarray, rows: int) -> np.ndarray:
-    """(N, rows, d): the curve and its first rows - 1 derivatives at parameters x (a 1D array)."""
+def _derivatives_at(spline: BSpline, x: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """(N, hi - lo, d): the curve's derivatives lo..hi-1 (0: the curve) at parameters x (1D)."""
     k = spline.k
-    if rows > k + 1:  # derivatives beyond the degree vanish
-        out = np.zeros((len(x), rows, spline.c.shape[1] if spline.c.ndim > 1 else 1))
-        out[:, : k + 1] = _derivatives_at(spline, x, k + 1)
+    if hi > k + 1:  # derivatives beyond the degree vanish
+        c = spline.c
+        out = np.zeros((len(x), hi - lo, c.shape[1] if c.ndim > 1 else 1))
+        if lo <= k:
+            out[:, : k + 1 - lo] = _derivatives_at(spline, x, lo, k + 1)
         return out
-    kd, q = _table(spline, rows)
+    # the table's rows lo..hi-1, contiguous (a faster gather), cached per curve; the nu-th
+    # derivative has degree k - nu, so the powers above k - lo carry zeros
+    entry = _cached(spline)
+    key = ("table rows", lo, hi)
+    sub = entry.get(key)
+    if sub is None:
+        kd, q = _table(spline, hi)
+        c = spline.c
+        d = c.shape[1] if c.ndim > 1 else 1
+        sub = entry[key] = kd, np.ascontiguousarray(q[:, lo * d : hi * d, : k + 1 - lo])
+    kd, q = sub
     j, h = kd.locate(x)
-    hp = _power_rows(h, k)
-    d = spline.c.shape[1] if spline.c.ndim > 1 else 1
-    g = q[j] if q.shape[2] == rows * d else q[:, :, : rows * d][j]
-    out = np.matmul(hp[:, None, :], g)  # (N, 1, rows * d)
-    return out.reshape(len(x), rows, d)
+    return _apply(q, j, h).reshape(len(x), hi - lo, q.shape[1] // (hi - lo))
 
 
 def _evaluate(spline: BSpline, x, nus=(0,)) -> np.ndarray:
@@ -695,13 +701,14 @@ def _evaluate(spline: BSpline, x, nus=(0,)) -> np.ndarray:
     new spline.
     """
     x = np.asarray(x, dtype=np.float64).reshape(-1)
-    if tuple(nus) == (0,):  # values only: scipy's compiled evaluation is the faster
+    nus = tuple(nus)
+    if nus == (0,):  # values only: scipy's compiled evaluation is the faster
         return np.asarray(spline(x)).reshape(1, len(x), -1)
-    rows = max(nus) + 1
-    out = _derivatives_at(spline, x, rows).transpose(1, 0, 2)
-    if tuple(nus) == tuple(range(rows)):
+    lo, hi = min(nus), max(nus) + 1
+    out = _derivatives_at(spline, x, lo, hi).transpose(1, 0, 2)
+    if nus == tuple(range(lo, hi)):
         return out
-    return out[list(nus)]
+    return out[[nu - lo for nu in nus]]
 
 
 def _powers(h: np.ndarray, nu: int, k: int) -> np.ndarray:
@@ -724,74 +731,154 @@ def _local_basis(spline: BSpline, x, nu: int = 0) -> tuple[np.ndarray, np.ndarra
 
 
 def _seed_grid(spline: BSpline, per_span: int, window) -> tuple:
-    """(dense parameters, their largest spacing, basis matrix (M, n) there): they depend on the
-    knots alone, so they are cached with them; a curve's samples are then one product."""
+    """(dense parameters, their largest spacing): they depend on the knots alone, so they are
+    cached with them."""
     kd = _knots(spline)
     key = ("grid", per_span, window)
     if key not in kd.cache:
         dense = _dense_parameters(spline, per_span, window)
         dense.flags.writeable = False
-        first, vals = _local_basis(spline, _wrap(spline, dense))
-        cols = first[:, None] + np.arange(kd.k + 1)[None, :]
-        # sparse (M, n) over the padded coefficients, k + 1 entries a row: one product per curve
-        # (a gather of the k + 1 local coefficients per sample costs 5x more; a dense matrix
-        # grows as 16 n^2 and stays in the knots' cache)
-        basis = csr_matrix((vals.ravel(), cols.ravel(), np.arange(0, vals.size + 1, kd.k + 1)),
-                           shape=(len(dense), kd.n))
-        kd.cache[key] = (dense, float(np.max(np.diff(dense))), basis)
+        kd.cache[key] = (dense, float(np.max(np.diff(dense))))
     return kd.cache[key]
 
 
-def _seeds(spline: BSpline, per_span: int, window, *, tree: bool = True):
-    """[dense parameters, samples there, their KD-tree or None, largest spacing], cached per
-    curve; the tree is built only when asked for."""
+def _grid_samples(kd: _Knots, p: np.ndarray, per_span: int) -> np.ndarray:
+    """(M, d): a curve at the unwindowed dense parameters (``_dense_parameters``), from its power
+    form p (S, k+1, d) (``_power_form``).
+
+    Those parameters divide every non-empty span alike, at h = 0, 1/per_span, ...: the samples
+    are one product of the spans' coefficients with the powers of those h (no span search, no
+    basis matrix), and the last is the end of the last span (h = 1).
+    """
+    live = p[kd.scale > 0]  # (L, k+1, d), the spans between the distinct knots, in order
+    hp = _power_rows(np.arange(per_span) / per_span, kd.k)  # (per_span, k+1)
+    d = p.shape[2]
+    inner = np.tensordot(hp, live, axes=(1, 1)).swapaxes(0, 1).reshape(-1, d)
+    return np.concatenate([inner, live[-1].sum(axis=0)[None]])
+
+
+@dataclass(slots=True)
+class _Seeds:
+    """A curve's projection seeds (``_seeds``): the dense parameters, the samples there, their
+    largest spacing; the samples' KD-tree and brute-force terms once needed, and how many
+    projections used them."""
+
+    dense: np.ndarray
+    samples: np.ndarray
+    cap: float
+    tree: cKDTree | None = None
+    terms: tuple | None = None
+    count: int = 0
+
+
+def _seeds(spline: BSpline, per_span: int, window) -> _Seeds:
+    """The seeds of ``project_points``, cached per curve."""
     entry = _cached(spline)
     key = ("seeds", per_span, window)
     seeds = entry.get(key)
     if seeds is None:
-        dense, cap, basis = _seed_grid(spline, per_span, window)
-        c = np.asarray(spline.c, dtype=np.float64)
-        samples = basis @ c.reshape(c.shape[0], -1)
-        seeds = entry[key] = [dense, samples, None, cap]
-    if tree and seeds[2] is None:
-        seeds[2] = cKDTree(seeds[1])
+        dense, cap = _seed_grid(spline, per_span, window)
+        if window is None:
+            kd, p = _power_form(spline)
+            samples = _grid_samples(kd, p, per_span)
+        else:  # rarer (a part of a section): scipy's compiled evaluation
+            samples = _evaluate(spline, _wrap(spline, dense))[0]
+        seeds = entry[key] = _Seeds(dense, samples, cap)
     return seeds
 
 
 def _nearest_seed(spline: BSpline, q: np.ndarray, per_span: int, window) -> tuple:
     """(dense, samples, index of each point's nearest sample, largest spacing).
 
-    A curve's KD-tree is built on its second projection: the first (typically the only one, for
-    curves made and dropped in a loop) compares the points with every sample directly, which
-    costs about what building the tree and one query do (~0.17 ms for 50 points and 800 samples)
-    and keeps no tree. Both give the nearest sample (ties aside); the squared distances are
-    taken about the samples' mean, so the expansion |s|^2 - 2 q.s loses no digits to the
-    coordinates' offset.
+    The points are compared with every sample directly (``_nearest_brute``) while the curve has
+    no KD-tree and the query is small, or it is the curve's first projection (typically the
+    only one, for curves made and dropped in a loop) and not huge. Direct comparison costs
+    ~1 µs a point for 900 samples, a tree query ~20 µs plus 0.5 µs a point and building the tree
+    ~120 µs, so the tree is built only for a repeated projection of many points. Both give the
+    nearest sample (ties aside).
     """
-    entry = _cached(spline)
-    count_key = ("count", per_span, window)
-    count = entry.get(count_key, 0)
-    entry[count_key] = count + 1
-    dense, cap = _seed_grid(spline, per_span, window)[:2]
-    brute = count == 0 and len(q) * len(dense) <= _BRUTE_PAIRS
-    dense, samples, tree, cap = _seeds(spline, per_span, window, tree=not brute)
-    if brute:
-        nearest = _nearest_brute(samples, q)
+    seeds = _seeds(spline, per_span, window)
+    count, seeds.count = seeds.count, seeds.count + 1
+    if seeds.tree is None and (len(q) <= _BRUTE_QUERY
+                               or count == 0 and len(q) * len(seeds.dense) <= _BRUTE_PAIRS):
+        if seeds.terms is None:
+            seeds.terms = _brute_terms(seeds.samples)
+        nearest = _nearest_brute(seeds.terms, q)
     else:
-        nearest = tree.query(q)[1]
-    return dense, samples, nearest, cap
+        if seeds.tree is None:
+            seeds.tree = cKDTree(seeds.samples)
+        nearest = seeds.tree.query(q)[1]
+    return seeds.dense, seeds.samples, nearest, seeds.cap
 
 
-def _nearest_brute(samples: np.ndarray, q: np.ndarray) -> np.ndarray:
-    mid = samples.sum(axis=0) / len(samples)  # the mean, without np.mean's overhead
-    s = samples - mid
-    d2 = np.einsum("ij,ij->i", s, s)[None, :] - 2.0 * ((q - mid) @ s.T)
-    return np.argmin(d2, axis=1)
+def _brute_terms(samples: np.ndarray) -> tuple:
+    """(mean, -2 s^T, |s|^2, blocks) of the samples s about their mean: the squared distance of
+    q to s is |s|^2 - 2 (q - mean).s + const, and about the mean the expansion loses no digits
+    to the coordinates' offset. For more than ``_BLOCKED_SAMPLES`` samples, blocks = (indices
+    (G, _BLOCK) of runs of consecutive samples, the last padded with the last sample; their
+    middle samples (d, G); the largest distance of a block's samples from its middle one (G,);
+    the samples' extent max |s|), else None."""
+    # in the (d, M) layout: operations along the samples, ~4x faster than across 2 or 3 columns
+    st = np.array(samples.T, order="C")
+    m = st.shape[1]
+    mid = st.sum(axis=1) / m  # the mean, without np.mean's overhead
+    st -= mid[:, None]
+    ss = np.einsum("ij,ij->j", st, st)
+    blocks = None
+    if m > _BLOCKED_SAMPLES:
+        idx = np.minimum(np.arange(0, m, _BLOCK)[:, None] + np.arange(_BLOCK), m - 1)
+        centre = st.take(idx[:, _BLOCK // 2], axis=1)
+        rel = st.take(idx, axis=1) - centre[:, :, None]
+        radius = np.sqrt(np.einsum("dgb,dgb->gb", rel, rel).max(axis=1))
+        blocks = idx, centre, radius, float(np.sqrt(ss.max()))
+    return mid, -2.0 * st, ss, blocks
+
+
+def _nearest_brute(terms: tuple, q: np.ndarray) -> np.ndarray:
+    """Index of each point's nearest sample, from the samples' ``_brute_terms``.
+
+    With blocks, only the blocks that can hold it are compared: a block's samples are at least
+    |q - centre| - radius from q, and some block's within |q - centre| + radius. The margin of
+    1e-6 of the samples' extent (and of the bound) exceeds the round-off of these distances
+    and that of the expanded squared distances (~1e-15 extent^2, under the 1e-12 extent^2 by
+    which a sample farther by the margin loses), so the nearest is that of all the samples
+    (ties aside): at 47 points and 9601 samples ~1/3 of the time, and no 3.6 MB distance matrix.
+    """
+    mid, m2, ss, blocks = terms
+    qm = q - mid
+    if blocks is None:
+        d2 = qm @ m2
+        d2 += ss
+        return np.argmin(d2, axis=1)
+    idx, centre, radius, extent = blocks
+    dc = np.zeros((len(q), centre.shape[1]))
+    for e in range(q.shape[1]):  # per coordinate: contiguous (N, G) operations
+        diff = qm[:, e, None] - centre[e]
+        diff *= diff
+        dc += diff
+    np.sqrt(dc, out=dc)
+    bound = (dc + radius).min(axis=1)
+    pt, blk = np.nonzero(dc - radius <= (bound + 1e-6 * (extent + bound))[:, None])
+    cand = idx.take(blk, axis=0)  # (P, _BLOCK) sample indices of the (point, block) pairs
+    d2 = ss.take(cand)
+    for e in range(q.shape[1]):
+        d2 += qm[pt, e, None] * m2[e].take(cand)
+    rows = np.arange(len(pt))
+    a = d2.argmin(axis=1)
+    dist, best = d2[rows, a], cand[rows, a]
+    # each point's nearest over its pairs (pt ascending, every point has one): the smallest
+    # distance, then the first sample, as argmin over all samples would choose
+    order = np.lexsort((best, dist, pt))
+    return best[order[np.searchsorted(pt, np.arange(len(q)))]]
 
 
 #: Most (point, sample) pairs for which the first projection onto a curve compares them all
-#: instead of building the curve's KD-tree.
+#: instead of building the curve's KD-tree, and most points that are always compared directly.
 _BRUTE_PAIRS = 200_000
+_BRUTE_QUERY = 64
+#: Samples above which direct comparison goes by blocks of consecutive samples (``_brute_terms``).
+_BLOCKED_SAMPLES = 4096
+_BLOCK = 64
 
 
 def project_points(
@@ -898,7 +985,7 @@ def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
         # where Newton takes 4-5), the same safeguards as Newton: a step never longer than one
         # seed spacing, and Newton's step where Halley's would not go the same way.
         j, h = kd.locate(u)
-        v = np.matmul(_power_rows(h, k)[:, None, :], table[j]).reshape(n, -1, d)  # p and 3 derivatives
+        v = _apply(table, j, h).reshape(n, -1, d)  # p and 3 derivatives
         r = v[:, 0] - q
         rv = np.einsum("nd,nmd->mn", r, v[:, 1:4])  # r with the 1st, 2nd, 3rd derivative
         pv = np.einsum("nd,nmd->mn", v[:, 1], v[:, 1:3])  # the 1st with the 1st and 2nd
@@ -906,14 +993,14 @@ def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
         df = pv[0] + rv[1]
         d2f = 3.0 * pv[1] + rv[2]
         den = 2.0 * df * df - f * d2f
-        if (df > 0).all() and (den > 0).all():
+        if df.min() > 0 and den.min() > 0:
             step = -2.0 * f * df / den  # then of Newton's sign, -f / df
         else:
             ok = df > 0
             newton = np.where(ok, -f / np.where(ok, df, 1.0), -np.sign(f) * step_cap)
             step = np.where(ok & (den > 0), -2.0 * f * df / np.where(den > 0, den, 1.0), newton)
             step = np.where(step * newton > 0, step, newton)
-        np.clip(step, -step_cap, step_cap, out=step)
+        step.clip(-step_cap, step_cap, out=step)
         if np.abs(step).max() < tol:
             # converged: the step would move u by < 1e-13 of the domain, p(u) and p'(u) are at
             # hand (the result differs from taking the step by ~1e-11 mm)
@@ -921,13 +1008,13 @@ def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
             break
         u = u + step
         if clip:
-            np.clip(u, lo, hi, out=u)
+            u.clip(lo, hi, out=u)
     if not converged:
         j, h = kd.locate(u)
-        v = np.matmul(_power_rows(h, k)[:, None, :], table[j][:, :, : 2 * d]).reshape(n, 2, d)
+        v = _apply(table[:, : 2 * d], j, h).reshape(n, 2, d)
+        r = v[:, 0] - q
     foot, tangent = v[:, 0], v[:, 1]
-    rel = foot - q
-    dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    dist = np.sqrt(np.einsum("ij,ij->i", r, r))
     # Newton never returns something worse than its seed.
     rel = seed_foot - q
     seed_dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
@@ -937,23 +1024,30 @@ def _closest(kd: _Knots, table: np.ndarray, q: np.ndarray, seed_u: np.ndarray,
         foot = np.where(worse[:, None], seed_foot, foot)
         dist = np.where(worse, seed_dist, dist)
         jj, hh = kd.locate(u)
-        tangent = np.matmul(_power_rows(hh, k)[:, None, :], table[jj][:, :, d : 2 * d])[:, 0]
+        tangent = _apply(table[:, d : 2 * d, :k], jj, hh)
         j, h = None, None
     if closed:  # feet in the domain (a window may run over the period end)
         u = kd.a + np.mod(u - kd.a, kd.b - kd.a)
     return u, foot, tangent, dist, j, h
 
 
+def _span_speeds(spline: BSpline, h: np.ndarray) -> np.ndarray:
+    """(L, G): the speed |p'| at the normalised positions h (G,) of each of the curve's L
+    non-empty knot spans, in order (the spans between its distinct knots in the domain).
+
+    The same positions in every span: one product of the derivative table with the powers of h,
+    no span search."""
+    kd, q = _table(spline, 2)
+    d = spline.c.shape[1] if spline.c.ndim > 1 else 1
+    v = np.matmul(q[kd.scale > 0, d : 2 * d, : kd.k], _power_rows(h, kd.k - 1).T)  # (L, d, G)
+    return np.sqrt(np.einsum("ldg,ldg->lg", v, v))
+
+
 def _span_lengths(spline: BSpline) -> tuple[np.ndarray, np.ndarray]:
     """Distinct knots in the domain and the arc length of each span between them."""
-    t = spline.t
-    a, b = domain(spline)
-    knots = np.unique(t[(t >= a) & (t <= b)])
-    half = np.diff(knots) / 2
-    mid = (knots[:-1] + knots[1:]) / 2
-    x = mid[:, None] + half[:, None] * _GL_X[None, :]
-    speed = np.linalg.norm(_evaluate(spline, x.ravel(), (1,))[0], axis=1).reshape(x.shape)
-    return knots, (speed * _GL_W[None, :]).sum(axis=1) * half
+    knots = _knots(spline).breaks
+    speed = _span_speeds(spline, (1.0 + _GL_X) / 2)
+    return knots, (speed * _GL_W[None, :]).sum(axis=1) * (np.diff(knots) / 2)
 
 
 def arc_length(spline: BSpline, a: float | None = None, b: float | None = None) -> float:
@@ -972,12 +1066,12 @@ def arc_length(spline: BSpline, a: float | None = None, b: float | None = None) 
 
 def arc_length_table(spline: BSpline, per_span: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Parameters and cumulative arc length at ``per_span`` points a span (for inversion)."""
-    # Sub-span lengths by Gauss-Legendre on each sub-interval.
+    # Sub-span lengths by Gauss-Legendre on each sub-interval: the nodes lie at the same
+    # normalised positions in every span.
     u = _dense_parameters(spline, per_span)
-    half = np.diff(u) / 2
-    x = (u[:-1] + u[1:])[:, None] / 2 + half[:, None] * _GL_X[None, :]
-    speed = np.linalg.norm(_evaluate(spline, x.ravel(), (1,))[0], axis=1).reshape(x.shape)
-    seg = (speed * _GL_W[None, :]).sum(axis=1) * half
+    h = ((np.arange(per_span)[:, None] + (1.0 + _GL_X[None, :]) / 2) / per_span).ravel()
+    speed = _span_speeds(spline, h).reshape(-1, len(_GL_X))  # (sub-intervals, nodes)
+    seg = (speed * _GL_W[None, :]).sum(axis=1) * (np.diff(u) / 2)
     return u, np.concatenate([[0.0], np.cumsum(seg)])
 
 
@@ -1011,8 +1105,7 @@ def sample_arc_length(spline: BSpline, n: int) -> tuple[np.ndarray, np.ndarray]:
         xs = (u + base)[:, None] / 2 + half[:, None] * x4[None, :]
         # the speeds at the quadrature nodes and at u in one evaluation
         d1 = _evaluate(spline, np.concatenate([xs.ravel(), u]), (1,))[0]
-        sp = np.linalg.norm(d1[: xs.size], axis=1).reshape(xs.shape)
-        s_now = table_s[idx] + (sp * w4).sum(axis=1) * half
-        speed = np.linalg.norm(d1[xs.size :], axis=1)
-        u = u - (s_now - s) / speed
+        speed = np.sqrt(np.einsum("ij,ij->i", d1, d1))
+        s_now = table_s[idx] + (speed[: xs.size].reshape(xs.shape) * w4).sum(axis=1) * half
+        u = u - (s_now - s) / speed[xs.size :]
     return u, _evaluate(spline, u)[0]
