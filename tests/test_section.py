@@ -677,3 +677,78 @@ def test_an_edge_probed_by_three_points_in_a_line_does_not_stop_the_fit():
         assert np.abs(bspline.project_points(sec.curve, pts).distance).max() < 1e-9
     with pytest.raises(FitError, match="collinear"):
         fit_circle(np.array([[0.0, 0.0], [1.0, 1e-13], [2.0, 0.0]]))
+
+
+def test_geodesic_fraction_matches_undirected_shortest_paths():
+    """The symmetric kNN graph's directed shortest paths are the asymmetric graph's undirected
+    ones, to the last bit, and clusters (two arcs far apart) are still joined by the MST."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(3)
+    phi = np.sort(rng.uniform(0, 2 * np.pi, 60))
+    ring = np.c_[20 * np.cos(phi), 2 * np.sin(phi)]
+    arcs = np.c_[20 * np.cos(np.r_[np.linspace(0, 2, 20), np.linspace(4, 6, 20)]),
+                 np.sin(np.r_[np.linspace(0, 2, 20), np.linspace(4, 6, 20)])]
+    for p in (ring, arcs):
+        m, k = len(p), 8
+        a, b = section_module._farthest_pair(p)
+        dist, nb = cKDTree(p).query(p, k + 1)
+        graph = csr_matrix((dist[:, 1:].ravel(), nb[:, 1:].ravel(), np.arange(0, m * k + 1, k)),
+                           shape=(m, m))
+        g = dijkstra(graph, directed=False, indices=[a, b])
+        if np.isinf(g).any():
+            mst = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1))
+            g = dijkstra(graph.maximum(mst).maximum(mst.T), directed=False, indices=[a, b])
+        tau = section_module._geodesic_fraction(p, a, b)
+        assert np.array_equal(tau, g[0] / (g[0] + g[1]))
+        assert np.all(np.isfinite(tau)) and tau[a] == 0.0 and tau[b] == 1.0
+
+
+def test_small_solves_and_conic_distances():
+    """The 3 x 3 adjugate solve agrees with LAPACK and refuses a singular matrix; the conic fit's
+    distances are the Sampson distances of its points."""
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(3, 3))
+    a = a @ a.T + np.eye(3)
+    rhs = rng.normal(size=(3, 2))
+    assert np.allclose(section_module._solve3(a, rhs, "x"), np.linalg.solve(a, rhs),
+                       rtol=1e-12, atol=1e-12)
+    with pytest.raises(FitError, match="collinear"):
+        section_module._solve3(np.ones((3, 3)), rhs, "x")
+    psi = np.linspace(-1.5, 1.5, 9)
+    p = np.c_[3 + 2.5 * np.cos(psi), 1 + np.sin(psi)] + rng.normal(0, 1e-3, (9, 2))
+    coef, origin, scale, dist = section_module._fit_conic(p)
+    x, y = ((p - origin) / scale).T
+    ca, cb, cc, cd, ce, cf = coef
+    value = ca * x * x + cb * x * y + cc * y * y + cd * x + ce * y + cf
+    grad = np.hypot(2 * ca * x + cb * y + cd, cb * x + 2 * cc * y + ce)
+    assert np.allclose(dist, np.abs(value) / grad * scale, rtol=1e-9, atol=1e-15)
+
+
+def test_edge_misfit_is_the_better_of_the_circle_and_ellipse_fits():
+    """The edge search's one-pass misfit agrees with the separate fits (Kasa's circle, the
+    Halir-Flusser ellipse), and the conic's eigenvectors are np.linalg.eig's, bit for bit."""
+    rng = np.random.default_rng(5)
+    for n, aspect, noise in ((7, 1.0, 1e-3), (9, 1.6, 1e-3), (12, 1.0, 0.0), (5, 1.3, 1e-4)):
+        psi = np.linspace(-1.4, 1.4, n)
+        run = np.c_[40 + 0.5 * aspect * np.cos(psi), -3 + 0.5 * np.sin(psi)] + rng.normal(0, noise, (n, 2))
+        origin, centre, radius = section_module._kasa(run)
+        res = np.abs(np.linalg.norm(run - origin - centre, axis=1) - radius)
+        circle = (res.max(), np.sqrt(np.mean(res ** 2)))
+        got = section_module._edge_misfit(run)
+        if n >= 6:
+            dist = section_module._fit_conic(run)[3]
+            best = circle if dist.max() >= circle[0] else (dist.max(), np.sqrt(np.mean(dist ** 2)))
+        else:
+            best = circle
+        assert np.allclose(got, best, rtol=1e-9, atol=1e-14)
+        assert section_module._edge_misfit(run, good=np.inf) == pytest.approx(circle, rel=1e-9, abs=1e-14)
+        _, scale, d, gram = section_module._design(run)
+        s1, s2, s3 = gram[:3, :3], gram[:3, 3:], gram[3:, 3:]
+        mmat = s1 - s2 @ section_module._solve3(s3, s2.T, "x")
+        mmat = np.array([mmat[2] / 2, -mmat[1], mmat[0] / 2])
+        assert np.array_equal(np.real(np.linalg.eig(mmat)[1]), section_module.dgeev(mmat, compute_vl=0)[3])
+    with pytest.raises(FitError, match="not finite"):
+        fit_ellipse(np.r_[run, [[np.nan, 0.0]]])

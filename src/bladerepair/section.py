@@ -7,12 +7,14 @@ registration between sections is a 2D rigid motion.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import BSpline
+from scipy.linalg.lapack import dgeev
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from bladerepair._arrays import as_points2 as _as_points2
@@ -298,6 +300,8 @@ def _signed_area(p: np.ndarray) -> float:
 
 #: Nodes of the spine polyline. The spine is a cubic, so 96 nodes follow it to ~1e-4 of its length.
 _SPINE_NODES = 96
+#: The cubic's basis [s^3, s^2, s, 1] at the nodes (evenly spaced in s over [0, 1]).
+_SPINE_BASIS = np.vander(np.linspace(0.0, 1.0, _SPINE_NODES), 4)
 
 
 def _farthest_pair(p: np.ndarray) -> tuple[int, int]:
@@ -321,15 +325,18 @@ def _geodesic_fraction(p: np.ndarray, a: int, b: int) -> np.ndarray:
     m = len(p)
     k = min(8, m - 1)
     dist, nb = cKDTree(p).query(p, k + 1)
-    # Rows in order, k neighbours each: the CSR arrays directly. Not symmetrised: connectivity and
-    # the shortest paths are taken undirected, so an edge serves both ways (the neighbour
-    # relation need not be symmetric; its distances are).
-    graph = csr_matrix((dist[:, 1:].ravel(), nb[:, 1:].ravel(), np.arange(0, m * k + 1, k)),
-                       shape=(m, m))
-    if connected_components(graph, directed=False)[0] > 1:  # clusters: join them by the MST
+    # The undirected kNN graph as a symmetric CSR matrix, each edge both ways once (the neighbour
+    # relation need not be symmetric; its distances are): scipy's directed shortest paths on it
+    # cost a third of its undirected ones, which transpose the graph on every call.
+    rows = np.repeat(np.arange(m), k)
+    cols = nb[:, 1:].ravel()
+    key, first = np.unique(np.concatenate([rows * m + cols, cols * m + rows]), return_index=True)
+    graph = csr_matrix((np.tile(dist[:, 1:].ravel(), 2)[first], key % m,
+                        np.searchsorted(key // m, np.arange(m + 1))), shape=(m, m))
+    g = dijkstra(graph, indices=[a, b])
+    if np.isinf(g).any():  # clusters (some point unreachable): join them by the MST
         mst = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1))
-        graph = graph.maximum(mst).maximum(mst.T)
-    g = dijkstra(graph, directed=False, indices=[a, b])
+        g = dijkstra(graph.maximum(mst).maximum(mst.T), indices=[a, b])
     return g[0] / (g[0] + g[1])
 
 
@@ -342,22 +349,29 @@ def _cubic_through(s: np.ndarray, values: np.ndarray, ends: tuple[int, int]) -> 
     w[list(ends)] = 100.0
     design = np.vander(s, 4)
     coef = np.linalg.lstsq(design * w[:, None], values * w[:, None], rcond=None)[0]
-    return np.vander(np.linspace(0.0, 1.0, _SPINE_NODES), 4) @ coef
+    return _SPINE_BASIS @ coef
 
 
-def _camber_coordinates(p: np.ndarray, spine: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(t, d, length): arc length along the spine polyline (extended past its ends along the end
-    tangents) and signed distance from it (left of the spine direction > 0)."""
+def _polyline(spine: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(segments (k, 2), their lengths (k,), arc length at the nodes (k + 1,)) of a polyline."""
     seg = np.diff(spine, axis=0)
     length = np.linalg.norm(seg, axis=1)
+    return seg, length, np.concatenate([[0.0], np.cumsum(length)])
+
+
+def _camber_coordinates(p: np.ndarray, spine: np.ndarray,
+                        polyline=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """(t, d, length): arc length along the spine polyline (extended past its ends along the end
+    tangents) and signed distance from it (left of the spine direction > 0). ``polyline``:
+    ``_polyline(spine)`` when the caller has it."""
+    seg, length, cum = _polyline(spine) if polyline is None else polyline
     tangent = seg / length[:, None]
-    cum = np.concatenate([[0.0], np.cumsum(length)])
     k = len(seg)
     # the nearest polyline node (by brute force: 96 nodes, faster than building a tree), then
     # the segments either side of it
     node = np.argmin((p[:, None, 0] - spine[None, :, 0]) ** 2
                      + (p[:, None, 1] - spine[None, :, 1]) ** 2, axis=1)
-    cand = np.stack([np.clip(node - 1, 0, k - 1), np.clip(node, 0, k - 1)], axis=1)  # (N, 2)
+    cand = np.stack([np.maximum(node - 1, 0), np.minimum(node, k - 1)], axis=1)  # (N, 2), node <= k
     rel = p[:, None, :] - spine[cand]
     w = np.einsum("nij,nij->ni", rel, seg[cand]) / length[cand] ** 2
     wc = np.clip(w, 0.0, 1.0)
@@ -379,7 +393,8 @@ def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarra
     The middle of the extremes does not depend on how many points each side has. A slab whose
     offsets form one cluster (a gap has removed the other side there) gives no point.
     """
-    t, d, total = _camber_coordinates(p, spine)
+    seg, _, cum = polyline = _polyline(spine)
+    t, d, total = _camber_coordinates(p, spine, polyline)
     inside = (t > 0) & (t < total)
     edges = np.linspace(0.0, total, n_slabs + 1)
     slab = np.clip(np.searchsorted(edges, t[inside], side="right") - 1, 0, n_slabs - 1)
@@ -391,26 +406,23 @@ def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarra
     so, do = slab[order], ds[order]
     dmax = np.full(n_slabs, -np.inf)
     dmin = np.full(n_slabs, np.inf)
-    if len(so):
-        first = np.flatnonzero(np.r_[True, so[1:] != so[:-1]])
-        last = np.r_[first[1:] - 1, len(so) - 1]
-        dmin[so[first]] = do[first]
-        dmax[so[first]] = do[last]
     same = so[1:] == so[:-1]
     widest = np.zeros(n_slabs)
-    if same.any():
-        step = np.where(same, np.diff(do), 0.0)  # 0 between runs: offsets' gaps are >= 0
-        starts = np.flatnonzero(np.r_[True, so[1:-1] != so[:-2]]) if len(so) > 2 else np.r_[0]
-        widest[so[starts]] = np.maximum.reduceat(step, starts)
+    if len(so):
+        first = np.flatnonzero(np.concatenate([[True], ~same]))
+        dmin[so[first]] = do[first]
+        dmax[so[first]] = do[np.concatenate([first[1:], [len(so)]]) - 1]
+        if same.any():
+            step = np.where(same, np.diff(do), 0.0)  # 0 between runs: offsets' gaps are >= 0
+            starts = first[first < len(step)]  # the runs of step (of so[:-1])
+            widest[so[starts]] = np.maximum.reduceat(step, starts)
     ok = count >= 2
     ok[[0, -1]] = False  # the nose slabs cut the edges obliquely; the ends are fixed anyway
     ok &= (count < 3) | (widest >= 0.5 * np.where(ok, dmax - dmin, 0.0))
     centre = (edges[:-1] + edges[1:])[ok] / 2
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(spine, axis=0), axis=1))])
     base = np.column_stack([np.interp(centre, cum, spine[:, 0]), np.interp(centre, cum, spine[:, 1])])
-    step = np.diff(spine, axis=0)
     mids = (cum[:-1] + cum[1:]) / 2
-    tan = np.column_stack([np.interp(centre, mids, step[:, 0]), np.interp(centre, mids, step[:, 1])])
+    tan = np.column_stack([np.interp(centre, mids, seg[:, 0]), np.interp(centre, mids, seg[:, 1])])
     tan /= np.linalg.norm(tan, axis=1)[:, None]
     normal = np.column_stack([-tan[:, 1], tan[:, 0]])
     return base + ((dmax[ok] + dmin[ok]) / 2)[:, None] * normal
@@ -574,12 +586,13 @@ def _untangled(p2: np.ndarray) -> np.ndarray:
     synthetic turbine's suction side), and the interpolating curve zigzags through them (0.15 mm
     off)."""
     index = np.arange(len(p2))
+    shifted = (index + np.arange(4)[:, None]) % len(p2)  # rows i, i + 1, i + 2, i + 3
     for _ in range(len(p2)):
-        q = p2[index]
-        a, b, c, e = (np.roll(q, -k, axis=0) for k in range(4))  # a = q[i], b = q[i + 1], ...
-        gain = (np.linalg.norm(a - b, axis=1) + np.linalg.norm(c - e, axis=1)
+        a, b, c, e = p2[index[shifted]]  # a = q[i], b = q[i + 1], ... with q = p2[index]
+        ab = np.linalg.norm(a - b, axis=1)
+        gain = (ab + np.linalg.norm(c - e, axis=1)
                 - np.linalg.norm(a - c, axis=1) - np.linalg.norm(b - e, axis=1))
-        scale = float(np.linalg.norm(a - b, axis=1).max())
+        scale = float(ab.max())
         swaps = []  # windows i..i+3 that share no swapped point (round the seam too)
         for i in np.flatnonzero(gain > 1e-12 * scale):
             if not swaps or (i - swaps[-1] >= 3 and swaps[0] + len(p2) - i >= 3):
@@ -689,7 +702,8 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
     m = len(p)
     if m < 3:
         return []
-    step = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
+    edge_vec = np.roll(p, -1, axis=0) - p
+    step = np.linalg.norm(edge_vec, axis=1)
     w = min(_GAP_WINDOW, (m - 1) // 2)
     offsets = np.arange(1, w + 1)
     windows = step[(np.arange(m)[:, None] + np.concatenate([-offsets, offsets])[None, :]) % m]
@@ -703,7 +717,6 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
     local = np.maximum(before, after)
     # the polygon's turning at both ends of each step: a step that skips an edge's nose turns the
     # outline by most of 180 degrees while being only ~2 side spacings long
-    edge_vec = np.roll(p, -1, axis=0) - p
     heading = np.arctan2(edge_vec[:, 1], edge_vec[:, 0])
     turn = np.abs(np.mod(heading - np.roll(heading, 1) + np.pi, 2 * np.pi) - np.pi)  # at vertex i
     across = turn + np.roll(turn, -1)  # at both ends of step i
@@ -769,27 +782,39 @@ def fit_circle(points) -> Circle:
         raise FitError(f"a circle needs at least 3 points (n, 2), got shape {p.shape}")
     mean, c, r = _kasa(p)
     q = p - mean
-    jac = np.empty((len(q), 3))
-    jac[:, 2] = -1.0
+    aug = np.empty((len(q), 4))  # the Jacobian of the residuals, then the residuals
+    aug[:, 2] = -1.0
+    cx, cy = c.tolist()
     for _ in range(20):
-        rel = q - c
+        rel = q - (cx, cy)
         dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-        res = dist - r
-        np.divide(rel, -dist[:, None], out=jac[:, :2])
-        try:
-            step = np.linalg.solve(jac.T @ jac, -(jac.T @ res))  # 3x3 normal equations
-        except np.linalg.LinAlgError:  # 3 points all but collinear: no circle to speak of
-            raise FitError("cannot fit a circle: the points are (nearly) collinear") from None
-        if not np.all(np.isfinite(step)):
+        np.divide(rel, -dist[:, None], out=aug[:, :2])
+        np.subtract(dist, r, out=aug[:, 3])
+        normal = aug[:, :3].T @ aug  # J^T J and J^T res in one product
+        step = _solve3(normal[:, :3], -normal[:, 3], "a circle").tolist()  # 3x3 normal equations
+        if not all(map(math.isfinite, step)):  # 3 points all but collinear: no circle to speak of
             raise FitError("cannot fit a circle: the points are (nearly) collinear")
-        c = c + step[:2]
-        r += float(step[2])
-        if np.abs(step).max() < 1e-13 * max(r, 1.0):
+        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
+        if max(map(abs, step)) < 1e-13 * max(r, 1.0):
             break
+    c = np.array([cx, cy])
     rel = q - c
     res = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - r
     return Circle(center=_frozen(c + mean), radius=abs(r), rms=float(np.sqrt(np.dot(res, res) / len(res))),
                   max_residual=float(np.max(np.abs(res))))
+
+
+def _solve3(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
+    """``a^-1 b`` for a symmetric 3 x 3 matrix ``a`` by its adjugate, in floats (the edge fits
+    solve such systems a dozen times an edge, and LAPACK's call overhead was most of their cost);
+    FitError, fitting ``what``, when ``a`` is singular."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if det == 0.0:
+        raise FitError(f"cannot fit {what}: the points are collinear")
+    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) @ b / det
 
 
 def _kasa(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -832,50 +857,98 @@ class Ellipse:
     rms: float
 
 
-def _fit_conic(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+def _design(p: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """(origin, scale, d, gram) of points p for the conic fits: their mean, rms distance from it,
+    the design matrix ``d = [x^2, xy, y^2, x, y, 1]`` (n, 6) in the coordinates ``(p - origin) /
+    scale`` (its columns 3 and 4), and its Gram matrix ``d^T d``."""
+    n = len(p)
+    origin = p.sum(axis=0) / n
+    rel = p - origin
+    scale = float(np.sqrt(np.einsum("ij,ij->", rel, rel) / n))
+    d = np.empty((n, 6))
+    q = np.divide(rel, scale, out=d[:, 3:5])
+    np.multiply(q, q[:, :1], out=d[:, :2])
+    np.multiply(q[:, 1], q[:, 1], out=d[:, 2])
+    d[:, 5] = 1.0
+    return origin, scale, d, d.T @ d
+
+
+def _conic_of(d: np.ndarray, gram: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Halir-Flusser's ellipse from :func:`_design`'s d and gram: (coefficients (6,) of A x^2 + B xy
+    + C y^2 + D x + E y + F, unit norm, the points' Sampson distances (mm) |Q| / |grad Q|).
+    FitError when no ellipse fits."""
+    s1, s2, s3 = gram[:3, :3], gram[:3, 3:], gram[3:, 3:]
+    tmat = -_solve3(s3, s2.T, "a conic")
+    mmat = s1 + s2 @ tmat
+    if not np.isfinite(mmat).all():  # LAPACK would reject it (printing about it)
+        raise FitError("cannot fit a conic: the points are not finite")
+    # C1^-1 M, C1 the ellipse constraint; its eigenvectors from LAPACK's dgeev directly (what
+    # np.linalg.eig calls, bit for bit, at a quarter of its per-call cost)
+    _, imag, _, vec, info = dgeev(np.array([mmat[2] / 2, -mmat[1], mmat[0] / 2]), compute_vl=0)
+    if info:
+        raise FitError("cannot fit a conic: its eigenproblem did not converge")
+    cols = vec.T.tolist()
+    # of a complex pair, dgeev returns the real part in the first column
+    real = [cols[j - 1] if im < 0 else cols[j] for j, im in enumerate(imag.tolist())]
+    cond = [4 * x * z - y * y for x, y, z in real]  # a^T C1 a: > 0 for an ellipse
+    j = max(range(3), key=lambda k: cond[k] if cond[k] > 0 else -1.0)
+    if not cond[j] > 0:
+        raise FitError("the points do not lie on an ellipse")
+    a1 = np.array(real[j])
+    coef = np.concatenate([a1, tmat @ a1])
+    coef /= np.linalg.norm(coef)
+    # Q and its gradient (2 A x + B y + D, B x + 2 C y + E) at the points, in one product
+    a, b, c, dx, dy, f = coef.tolist()
+    qg = d @ np.array([[a, 0.0, 0.0], [b, 0.0, 0.0], [c, 0.0, 0.0],
+                       [dx, 2 * a, b], [dy, b, 2 * c], [f, dx, dy]])
+    return coef, np.abs(qg[:, 0]) / np.maximum(np.hypot(qg[:, 1], qg[:, 2]), 1e-300) * scale
+
+
+def _fit_conic(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """Direct least-squares ellipse (Halir & Flusser 1998) in centred, scaled coordinates.
 
     Returns (coefficients (6,) of A x^2 + B xy + C y^2 + D x + E y + F in the scaled frame,
-    origin, scale). Raises FitError when no ellipse fits (fewer than 5 points, degenerate).
+    origin, scale, the points' Sampson distances (mm) |Q(p)| / |grad Q(p)| from the conic).
+    Raises FitError when no ellipse fits (fewer than 5 points, degenerate).
     """
     if len(p) < 5:
         raise FitError(f"a conic needs at least 5 points, got {len(p)}")
-    origin = p.sum(axis=0) / len(p)
-    rel = p - origin
-    scale = float(np.sqrt(np.einsum("ij,ij->", rel, rel) / len(p)))
-    q = rel / scale
-    # the design matrix [x^2, xy, y^2, x, y, 1] and its Gram matrix in one product
-    d = np.empty((len(q), 6))
-    np.multiply(q[:, [0, 0, 1]], q[:, [0, 1, 1]], out=d[:, :3])
-    d[:, 3:5] = q
-    d[:, 5] = 1.0
-    gram = d.T @ d
-    s1, s2, s3 = gram[:3, :3], gram[:3, 3:], gram[3:, 3:]
+    origin, scale, d, gram = _design(p)
+    coef, dist = _conic_of(d, gram, scale)
+    return coef, origin, scale, dist
+
+
+def _edge_misfit(run: np.ndarray, good: float = 0.0) -> tuple[float, float]:
+    """(largest residual, rms) in mm of the better (smaller largest residual) of a circle and an
+    ellipse fitted to a run of edge points; (inf, inf) when neither fits.
+
+    The ellipse is not tried when the circle's largest residual is at most ``good``, nor through
+    fewer than 6 points (five always lie on a conic). Both fits come from one :func:`_design`:
+    the algebraic circle (Kasa, as :func:`_kasa`) solves sums that its Gram matrix holds (the edge
+    search runs this ~6 times an edge, and NumPy's per-call overhead was most of its cost).
+    """
+    n = len(run)
+    _, scale, d, gram = _design(run)
+    (_, _, _, g03, g04, g05), _, (_, _, _, g23, g24, g25), (_, _, _, sxx, sxy, _), \
+        (_, _, _, _, syy, _), _ = gram.tolist()
+    best = (np.inf, np.inf)
+    det = sxx * syy - sxy * sxy
+    if det > 1e-12 * (sxx + syy) ** 2:  # else (nearly) collinear: no circle
+        # centred: |q|^2 = 2 q.c + s splits into the scatter system for c and s = mean |q|^2
+        bx, by = 0.5 * (g03 + g23), 0.5 * (g04 + g24)
+        cx, cy = (bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det
+        radius = math.sqrt((g05 + g25) / n + cx * cx + cy * cy)
+        res = np.abs(np.hypot(d[:, 3] - cx, d[:, 4] - cy) - radius)
+        best = (float(res.max()) * scale, float(np.sqrt(res @ res / n)) * scale)
+    if best[0] <= good or n < 6:
+        return best
     try:
-        tmat = -np.linalg.solve(s3, s2.T)
-    except np.linalg.LinAlgError:
-        raise FitError("cannot fit a conic: the points are collinear") from None
-    mmat = s1 + s2 @ tmat
-    mmat = np.array([mmat[2] / 2, -mmat[1], mmat[0] / 2])  # C1^-1 M, C1 the ellipse constraint
-    _, vec = np.linalg.eig(mmat)
-    vec = np.real(vec)
-    cond = 4 * vec[0] * vec[2] - vec[1] ** 2
-    good = np.flatnonzero(cond > 0)
-    if good.size == 0:
-        raise FitError("the points do not lie on an ellipse")
-    a1 = vec[:, good[np.argmax(cond[good])]]
-    coef = np.concatenate([a1, tmat @ a1])
-    return coef / np.linalg.norm(coef), origin, scale
-
-
-def _conic_distance(coef: np.ndarray, origin: np.ndarray, scale: float, p: np.ndarray) -> np.ndarray:
-    """Sampson distance (mm) of points from a conic: |Q(p)| / |grad Q(p)|."""
-    q = (p - origin) / scale
-    x, y = q[:, 0], q[:, 1]
-    a, b, c, d, e, f = coef
-    value = a * x * x + b * x * y + c * y * y + d * x + e * y + f
-    gx, gy = 2 * a * x + b * y + d, b * x + 2 * c * y + e
-    return np.abs(value) / np.maximum(np.hypot(gx, gy), 1e-300) * scale
+        dist = _conic_of(d, gram, scale)[1]
+    except FitError:
+        return best
+    if dist.max() < best[0]:
+        best = (float(dist.max()), float(np.sqrt(np.dot(dist, dist) / n)))
+    return best
 
 
 def _ellipse_of(coef: np.ndarray, origin: np.ndarray, scale: float, rms: float) -> Ellipse:
@@ -921,8 +994,7 @@ def fit_ellipse(points) -> Ellipse:
     ([3.0, 1.0], 2.5, 1.0)
     """
     p = np.asarray(points, dtype=np.float64)
-    coef, origin, scale = _fit_conic(p)
-    dist = _conic_distance(coef, origin, scale, p)
+    coef, origin, scale, dist = _fit_conic(p)
     return _ellipse_of(coef, origin, scale, float(np.sqrt(np.dot(dist, dist) / len(dist))))
 
 
@@ -1005,27 +1077,7 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
             lo -= 1
 
     def misfit(run_lo: int, run_hi: int, good: float = 0.0) -> tuple[float, float]:
-        """(largest residual, rms) of the best of a circle and an ellipse through the run (the
-        ellipse is not tried when the circle's largest residual is below ``good``)."""
-        run = p[np.arange(run_lo, run_hi + 1) % m]
-        best = (np.inf, np.inf)
-        try:  # the algebraic circle: its bias (~ noise^2 / r) is far below the tolerance
-            origin, centre, radius = _kasa(run)
-            res = np.abs(np.linalg.norm(run - origin - centre, axis=1) - radius)
-            best = (float(res.max()), float(np.sqrt(np.dot(res, res) / len(res))))
-        except FitError:
-            pass
-        if best[0] <= good:
-            return best
-        if len(run) >= 6:  # five points always lie on a conic: no test
-            try:
-                coef, origin, scale = _fit_conic(run)
-                dist = _conic_distance(coef, origin, scale, run)
-                if dist.max() < best[0]:
-                    best = (float(dist.max()), float(np.sqrt(np.dot(dist, dist) / len(dist))))
-            except FitError:
-                pass
-        return best
+        return _edge_misfit(p[np.arange(run_lo, run_hi + 1) % m], good)
 
     # Grow: a stretch of points joins the run when the circle or ellipse fitted through the run
     # and the stretch leaves no residual above the threshold. Refitting (rather than extrapolating
@@ -1347,14 +1399,13 @@ def _side_names(curve: BSpline, joins: np.ndarray) -> tuple[str, str]:
     axis = te_mid - le_mid
     chord = float(np.linalg.norm(axis))
     axis /= chord
-    offsets = []
-    for lo, hi in ((joins[0], joins[1]), (joins[2], joins[3])):
-        u = np.linspace(lo, hi, 201)
-        pts, speed = curve(u), np.linalg.norm(curve(u, 1), axis=1)
-        rel = pts - le_mid
-        off = axis[0] * rel[:, 1] - axis[1] * rel[:, 0]  # left of LE -> TE > 0
-        offsets.append(float(np.trapezoid(off * speed, u) / np.trapezoid(speed, u)))
-    bow = (offsets[0] + offsets[1]) / 2
+    # both sides at once: row 0 side a (joins[0] -> joins[1]), row 1 side b (joins[2] -> joins[3])
+    u = np.linspace(joins[[0, 2]], joins[[1, 3]], 201, axis=1)
+    rel = curve(u.ravel()).reshape(2, 201, 2) - le_mid
+    speed = np.linalg.norm(curve(u.ravel(), 1), axis=1).reshape(2, 201)
+    off = axis[0] * rel[..., 1] - axis[1] * rel[..., 0]  # left of LE -> TE > 0
+    offsets = np.trapezoid(off * speed, u, axis=1) / np.trapezoid(speed, u, axis=1)
+    bow = float(offsets[0] + offsets[1]) / 2
     return (SUCTION, PRESSURE) if bow <= 1e-9 * chord else (PRESSURE, SUCTION)
 
 
