@@ -3,6 +3,8 @@ simulated blades left alone."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -287,3 +289,22 @@ def test_outliers_at_the_fans_edges_are_still_found():
         if report.rows != (row + 2,):
             missed.append((section, index, sign, report.rows))
     assert missed == []
+
+
+def test_the_report_names_the_sections_judged_against_their_own_points_only():
+    # the two sections at each end have no cross-section prediction, whether a band of
+    # defective sections is in the middle or reaches the tip
+    for band in ((4, 7), (7, 10)):
+        report = find_outliers(_as_measurement(_simulate_band("compressor", sections=band)))
+        assert report.in_section_only == (1, 2, 9, 10)
+        assert report.to_dict()["in_section_only"] == [1, 2, 9, 10]
+    # a section that cannot be ordered is untested; its neighbours are predicted from the
+    # sections beyond it
+    sim = _simulate_band("compressor")
+    m = _as_measurement(sim)
+    points = list(m.points)
+    points[4] = points[4][:3]  # too few points to order
+    report = find_outliers(replace(m, points=tuple(points), rows=(*m.rows[:4], m.rows[4][:3],
+                                                                  *m.rows[5:])))
+    assert report.untested_sections == (5,)
+    assert report.in_section_only == (1, 2, 9, 10)

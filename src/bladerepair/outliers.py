@@ -112,6 +112,17 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
     edge/side join        37 / 34 / 14 %        54 / 54 / 32 %
     gap end                6 /  6 /  6 %        97 / 97 / 40 %
 
+Where the misses are: a blade of 6 sections has 4 without a cross-section prediction (the two
+at each end; :attr:`OutlierReport.in_section_only`). Split by that (sparse case, seed 11, 1 / 5 µm;
+the density plan's configurations and the fixed counts of 21-40 a side together): in the
+sections with a prediction, edges 55 / 46 of 55, joins 50 / 33 of 55, sides 57 / 55 of 57, gap
+ends 29 / 12 of 30; in the end sections, edges 71 / 61 of 110, joins 39 / 20 of 111, sides
+120 / 111 of 122. A double difference (a point's in-section deviation against those of the points
+at the same place in the 2 + 2 adjacent sections, the sampling's own error cancelling) was
+measured tighter still at edges (largest residual on clean blades 6-7 µm at 1 µm noise), but it
+needs the same sections; extrapolated in height for the end sections it found 6 more of 331 edge
+and join outliers at 1 µm, none at 5 µm, with 1-4 more false alarms, and was not kept.
+
 Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
 now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
 1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
@@ -738,6 +749,11 @@ class OutlierReport:
         Points that had 4 neighbours in their gap-free stretch.
     untested_sections : tuple of int
         Sections whose points could not be ordered (the repair reports why).
+    in_section_only : tuple of int
+        Sections whose points were judged against their own section only: without
+        :data:`CROSS_SECTIONS` measured sections on either side (the first two and the last two,
+        a band at the root or tip) there is no cross-section prediction (steps 5-6). An outlier
+        at an edge or an edge/side join of these is found far less often (module notes).
     """
 
     outliers: tuple
@@ -745,6 +761,7 @@ class OutlierReport:
     n_points: int
     n_tested: int
     untested_sections: tuple = ()
+    in_section_only: tuple = ()
 
     @property
     def rows(self) -> tuple:
@@ -755,6 +772,7 @@ class OutlierReport:
         """JSON-ready summary (``summary.json``)."""
         return {"noise": self.noise, "n_points": self.n_points, "n_tested": self.n_tested,
                 "untested_sections": list(self.untested_sections),
+                "in_section_only": list(self.in_section_only),
                 "outliers": [o.to_dict() for o in self.outliers]}
 
 
@@ -1319,9 +1337,11 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                 row=int(measurement.rows[s][index]), deviation=float(deviation[k]),
                 threshold=float(limit[k])))
     outliers.sort(key=lambda o: o.row)
+    alone = tuple(int(measurement.section_ids[s]) for (s, *_), c in zip(prepared, cross,
+                                                                          strict=True) if c is None)
     return OutlierReport(outliers=tuple(outliers), noise=sigma,
                          n_points=int(measurement.n_points), n_tested=n_tested,
-                         untested_sections=tuple(untested))
+                         untested_sections=tuple(untested), in_section_only=alone)
 
 
 def without_outliers(measurement, report: OutlierReport):
