@@ -33,7 +33,9 @@ per stage, numpy's buffers included) with ``ru_maxrss`` read after every stage. 
 number of sections (10, 20, 40, 80; a quarter of them defective, centred) at the paper's density,
 and the points per section (0.5x, 1x, 2x, 4x the paper's count on every part) at 40 sections;
 a log-log slope (exponent) per stage. Targets (reported, not asserted): the repair read ->
-sections.json (``pipeline.run_repair(surface=False, report=False)``) < 0.5 s; ``bladerepair demo``
+sections.json (``pipeline.run_repair(surface=False, report=False)``) < 0.5 s, in the worker after
+a pass and in a fresh process (``fresh_process_repair``: every cache empty, as in the command);
+``bladerepair demo``
 < 10 s without the first import; the error map at 1e5 points < 1 s; no stage superlinear in the
 number of sections. And the repair with OpenBLAS left to its default threads (the Python API does
 not set ``OPENBLAS_NUM_THREADS``; the CLI does).
@@ -400,6 +402,40 @@ print(json.dumps({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time
 """
 
 
+_FRESH = r"""
+import json, sys, time
+from pathlib import Path
+import bladerepair.checks, bladerepair.io.sections, bladerepair.outliers  # noqa: F401 (imports apart)
+from bladerepair.pipeline import run_repair
+t0, c0 = time.perf_counter(), time.process_time()
+run = run_repair(Path(sys.argv[1]), Path(sys.argv[2]), surface=False, report=False)
+print(json.dumps({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                  "stages": run.timings}))
+"""
+
+
+def fresh_process_repair(repeats: int, n_sections: int) -> dict:
+    """``bladerepair repair --no-surface`` as a user runs it: one ``run_repair(surface=False,
+    report=False)`` in a fresh process (the imports done and timed apart), so that every cache
+    (orderings, knot tables, curve seeds) starts empty, as in the command; the same measurement
+    file ``repeats`` times. The worker's ``run_repair_no_export`` stage instead follows a whole
+    pass in the same process."""
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        _prepare(_case(n_sections, 1.0), work)
+        for _ in range(repeats):
+            p = subprocess.run([sys.executable, "-c", _FRESH, str(work / "measured.csv"),
+                                str(work / "out")], capture_output=True, text=True)
+            runs.append(json.loads(p.stdout.strip().splitlines()[-1]) if p.returncode == 0
+                        else {"error": p.stderr[-1000:]})
+    ok = [r for r in runs if "cpu_s" in r]
+    summary = {k: (min(r[k] for r in ok), statistics.median(r[k] for r in ok))
+               for k in ("wall_s", "cpu_s")} if ok else {}
+    return {"runs": runs, **{f"{k}_min": v[0] for k, v in summary.items()},
+            **{f"{k}_median": v[1] for k, v in summary.items()}}
+
+
 def blas_threads(repeats: int = 3) -> dict:
     """The paper's 12-section repair through the Python API, OpenBLAS threads left to their
     default (all cores) vs 1, alternating, ``repeats`` each; medians."""
@@ -543,6 +579,8 @@ def main(argv=None) -> int:
     for k, v in (doc["blas_threads"] or {}).items():
         print(f"  OPENBLAS_NUM_THREADS={k}: " + (f"{v['wall_s']:.2f} s wall, {v['cpu_s']:.2f} s "
                                                 "CPU" if "wall_s" in v else "failed"))
+    print(f"run_repair (no surface) in a fresh process, {head_sections} sections ...", flush=True)
+    doc["fresh_process_repair"] = fresh_process_repair(3 if args.quick else 9, head_sections)
     print("demo ...", flush=True)
     doc["demo"] = demo_times(1, from_outside=False) if args.quick else demo_times(repeats)
 
@@ -559,6 +597,10 @@ def main(argv=None) -> int:
         t["compare_with_figures_s"] = w["compare_with_figures"]
         t["tracemalloc_peak_max_mib"] = max(head["tracemalloc_peak_bytes"].values()) / 2**20
         t["maxrss_mib"] = head["maxrss_bytes"] / 2**20
+    fresh = doc["fresh_process_repair"]
+    t["repair_fresh_process_cpu_s_min"] = fresh.get("cpu_s_min")
+    t["repair_fresh_process_cpu_s_median"] = fresh.get("cpu_s_median")
+    t["repair_fresh_process_wall_s_min"] = fresh.get("wall_s_min")
     d = doc["demo"]
     t["demo_without_import_s"] = d.get("run_s_median")
     t["demo_outside_minus_import_s"] = d.get("outside_minus_import_s")
@@ -582,6 +624,11 @@ def main(argv=None) -> int:
         print(f"  repair read -> sections.json, {head_sections} sections: "
               f"{t['repair_to_sections_json_s']:.2f} s wall ({t['repair_to_sections_json_cpu_s']:.2f}"
               " s CPU), target < 0.5 s")
+        if t["repair_fresh_process_cpu_s_min"] is not None:
+            print(f"  the same in a fresh process (the command): "
+                  f"{t['repair_fresh_process_cpu_s_min']:.2f} s CPU min, "
+                  f"{t['repair_fresh_process_cpu_s_median']:.2f} median "
+                  f"({t['repair_fresh_process_wall_s_min']:.2f} s wall min)")
         print(f"  error map at {t['error_map_points']} points: {t['error_map_1e5_s']:.2f} s wall "
               f"({t['error_map_1e5_cpu_s']:.2f} s CPU), target < 1 s")
         print(f"  peak memory: tracemalloc {t['tracemalloc_peak_max_mib']:.0f} MiB (largest stage), "
