@@ -11,15 +11,22 @@ sit (side, edge, edge/side join, gap end), in two cases:
 Also the time per blade and of one 40-section blade (the paper's density, 10 defective sections),
 the case ``bladerepair repair`` meets.
 
-Run: ``.venv/bin/python bench/bench_outliers.py [-v] 0.001 0.002 0.005`` (probe noise in mm);
-prints the tables quoted in ``bladerepair.outliers``. Not in ``make bench`` (a few minutes).
+Detection is also split by where the section lies: with a cross-section prediction (two measured
+sections on either side) or judged against its own points only (``OutlierReport.in_section_only``:
+the two sections at each end).
+
+Run: ``.venv/bin/python bench/bench_outliers.py [-v] [--quick] [--noise 0.001 0.002 0.005]``
+(probe noise in mm); prints the tables quoted in ``bladerepair.outliers`` and writes
+``bench/results/outliers.json`` (``--quick``: the compressor only, 2 µm, into results/quick/).
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
@@ -61,16 +68,19 @@ def _from_simulation(mm):
              mm.plans[k].status) for k, s in enumerate(mm.ids)]
 
 
-def cases(rng, noise):
+PRESETS = ("compressor", "turbine", "fan")
+
+
+def cases(rng, noise, presets=PRESETS):
     """(label, sections) of the 8 configurations of each preset (module notes of outliers.py)."""
     from bladerepair.cli.demo import demo_case
 
-    for name in ("compressor", "turbine", "fan"):
+    for name in presets:
         blade, n_sections, defect = demo_case(name)
         mm = measure(blade, blade.heights(n_sections), points_per_part="density", defect=defect,
                      noise=noise, rng=rng)
         yield f"{name}/demo (12 sections, l/l0 = 3.5)", _from_simulation(mm)
-    for name in ("compressor", "turbine", "fan"):
+    for name in presets:
         blade = preset(name)
         hs = blade.heights(6)
         mid = blade.section(hs[3])
@@ -121,6 +131,7 @@ class Tally:
         self.found = defaultdict(int)
         self.planted = defaultdict(int)
         self.by_preset = defaultdict(lambda: [0, 0])
+        self.by_location = defaultdict(lambda: [0, 0])
         self.clean = 0
         self.false = 0
         self.false_near = 0
@@ -129,14 +140,18 @@ class Tally:
         got = defaultdict(set)
         for o in report.outliers:
             got[o.section_id - 1].add(o.index)
+        alone = {sid - 1 for sid in report.in_section_only}
         for s, ((p, _, part, _), idx) in enumerate(zip(secs, truth, strict=True)):
             cat = categories(p, part)
+            where = "in-section only" if s in alone else "cross-checked"
             for i in idx:
                 hit = i in got[s]
                 self.planted[cat[i]] += 1
                 self.found[cat[i]] += hit
                 self.by_preset[preset_name, cat[i]][0] += hit
                 self.by_preset[preset_name, cat[i]][1] += 1
+                self.by_location[where, cat[i]][0] += hit
+                self.by_location[where, cat[i]][1] += 1
             extra = got[s] - set(np.asarray(idx).tolist())
             self.clean += len(p) - len(idx)
             self.false += len(extra)
@@ -150,10 +165,19 @@ class Tally:
             if self.planted[c]:
                 out.append(f"      {c:15s} {self.found[c]:5d} / {self.planted[c]:5d}  "
                            f"({100 * self.found[c] / self.planted[c]:5.1f} %)")
+        for (where, c), (f, n) in sorted(self.by_location.items()):
+            out.append(f"        {where:16s} {c:15s} {f:4d} / {n:4d}  ({100 * f / n:5.1f} %)")
         if verbose:
             for (name, c), (f, n) in sorted(self.by_preset.items()):
                 out.append(f"        {name:10s} {c:15s} {f:4d} / {n:4d}")
         return out
+
+    def to_dict(self) -> dict:
+        return {"found": dict(self.found), "planted": dict(self.planted),
+                "by_location": {f"{w}/{c}": v for (w, c), v in sorted(self.by_location.items())},
+                "by_preset": {f"{p}/{c}": v for (p, c), v in sorted(self.by_preset.items())},
+                "clean_points": self.clean, "clean_flagged": self.false,
+                "clean_flagged_within_3": self.false_near}
 
 
 def _plant(secs, picks, rng):
@@ -189,12 +213,12 @@ def _timed(measurement, clock):
     return report
 
 
-def run(noise, seed=11, verbose=False):
+def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
     rng = np.random.default_rng(seed)
     clean_fp, clean_n, clean_where = 0, 0, defaultdict(int)
     harsh, sparse = Tally(), Tally()
     clock = []
-    for label, secs in cases(rng, noise):
+    for label, secs in cases(rng, noise, presets):
         name = label.split("/")[0]
         f0, p0 = sum(harsh.found.values()), sum(harsh.planted.values())
         report = _timed(as_measurement(secs), clock)
@@ -220,6 +244,10 @@ def run(noise, seed=11, verbose=False):
     print("\n".join(harsh.lines(verbose)))
     print(f"   sparse ({SPARSE_OUTLIERS} per blade, {SPARSE_DRAWS} draws per blade):")
     print("\n".join(sparse.lines(verbose)))
+    return {"noise": noise, "seed": seed, "presets": list(presets),
+            "clean": {"points": clean_n, "flagged": clean_fp, "where": dict(clean_where)},
+            "cpu_per_blade_s": float(np.mean(clock)), "harsh": harsh.to_dict(),
+            "sparse": sparse.to_dict()}
 
 
 def time_40(name="compressor", repeat=5):
@@ -235,10 +263,31 @@ def time_40(name="compressor", repeat=5):
         report = _timed(m, clock)
     print(f"40 sections ({m.n_points} points, {name}): {min(clock):.3f} s CPU "
           f"(best of {repeat}), {len(report.outliers)} flagged")
+    return {"preset": name, "n_points": int(m.n_points), "cpu_s_min": min(clock),
+            "flagged": len(report.outliers)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--noise", type=float, nargs="+", default=None, help="probe noise (mm)")
+    ap.add_argument("--quick", action="store_true", help="the compressor only, 2 µm")
+    ap.add_argument("-v", action="store_true", help="detection per preset too")
+    args = ap.parse_args(argv)
+    here = Path(__file__).parent
+    sys.path.insert(0, str(here))
+    from bench_sweeps import code_state, write_results
+
+    t_start = time.perf_counter()
+    noises = args.noise or ([0.002] if args.quick else [0.001, 0.002, 0.005])
+    presets = ("compressor",) if args.quick else PRESETS
+    doc = {"units": "mm, s", "outlier": OUTLIER, "quick": args.quick, "code_start": code_state(),
+           "runs": [run(n, verbose=args.v, presets=presets) for n in noises],
+           "time_40": time_40()}
+    out = here / "results" / ("quick" if args.quick else "")
+    out.mkdir(parents=True, exist_ok=True)
+    write_results(doc, out / "outliers.json", t_start)
+    return 0
 
 
 if __name__ == "__main__":
-    verbose = "-v" in sys.argv
-    for a in (a for a in sys.argv[1:] if a != "-v"):
-        run(float(a), verbose=verbose)
-    time_40()
+    sys.exit(main())
