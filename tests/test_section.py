@@ -752,3 +752,60 @@ def test_edge_misfit_is_the_better_of_the_circle_and_ellipse_fits():
         assert np.array_equal(np.real(np.linalg.eig(mmat)[1]), section_module.dgeev(mmat, compute_vl=0)[3])
     with pytest.raises(FitError, match="not finite"):
         fit_ellipse(np.r_[run, [[np.nan, 0.0]]])
+
+
+def _ordering_cases():
+    """Sections for the batched ordering: analytic shapes intact, shuffled, noisy, cut by gaps;
+    synthetic CMM sections with defects; point sets it must reject or leave to ``_order``."""
+    rng = np.random.default_rng(5)
+    sections = []
+    for shape in SHAPES.values():
+        for n_side in (10, 20, 40):
+            pts = shape.cmm(n_side, 7, 5, rng=rng, jitter=0.45)
+            sections += [pts, pts[rng.permutation(len(pts))],
+                         pts + rng.normal(0, 0.01, pts.shape)]
+            start, cut = rng.integers(len(pts)), int(0.4 * n_side)
+            sections.append(np.delete(pts, (start + np.arange(cut)) % len(pts), axis=0))
+    for name in ("compressor", "turbine", "fan"):
+        blade = preset(name)
+        for defect in (None, Defect("suction", 0.5, 10.0, sections=(1, 1)),
+                       Defect("leading_edge", 0.5, 3.0, sections=(1, 1))):
+            m = measure(blade, blade.heights(3), noise=0.002, rng=1, defect=defect)
+            sections += [m.points[m.rows(sid)][:, :2] for sid in m.ids]
+    sections += [np.c_[np.arange(12.0), 2 * np.arange(12.0)],  # collinear
+                 np.zeros((3, 2)), [[0, 0], [1, 0], [np.nan, 1], [0, 1.0]],  # too few, NaN
+                 np.array(np.meshgrid(np.arange(6.0), np.arange(3.0))).reshape(2, -1).T,  # ties
+                 np.vstack([sections[0], sections[0][:1]]),  # a point twice
+                 DiskAirfoil(chord=25, camber_deg=300, r_le=2.5, r_te=0.3, h_max=5.0).cmm(10, 5, 3)]
+    return sections  # the last crosses itself (FitError)
+
+
+def test_batched_ordering_is_the_per_section_ordering():
+    sections = _ordering_cases()
+    expected = []
+    for points in sections:
+        try:
+            expected.append(section_module._order_points(
+                section_module._as_points2(points, "points2")))
+        except (InputError, FitError) as error:
+            expected.append(error)
+    assert sum(isinstance(e, InputError) for e in expected) == 3
+    assert isinstance(expected[-1], FitError)
+    # the batch proper orders nearly all of them (not the per-section fallback)
+    batchable = [np.asarray(p, float) for p in sections if 10 <= len(p) <= 300]
+    assert sum(r is not None for r in section_module._order_batch(batchable)) > 0.95 * len(batchable)
+    section_module._ORDER_CACHE.clear()
+    got = section_module._order_sections(sections)
+    for points, want, have in zip(sections, expected, got, strict=True):
+        key = section_module._order_key(np.asarray(points, float))
+        if isinstance(want, Exception):
+            assert type(have) is type(want) and str(have) == str(want)
+            assert key not in section_module._ORDER_CACHE
+            continue
+        for a, b in zip(want, have, strict=True):
+            assert np.array_equal(a, b) and not b.flags.writeable
+        assert section_module._ORDER_CACHE[key] is have  # the per-section callers hit it
+    # a second call is all cache hits; the per-section path returns the very arrays
+    again = section_module._order_sections(sections)
+    assert all(a is b for a, b in zip(got, again, strict=True) if not isinstance(a, Exception))
+    assert section_module._order(np.asarray(sections[0], float)) is got[0]

@@ -28,7 +28,7 @@ from bladerepair.bspline import (
     project_points,
     sample_arc_length,
 )
-from bladerepair.errors import FitError, InputError
+from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.tolerances import DEFAULT as DEFAULT_TOLERANCES
 from bladerepair.tolerances import Tolerances
 
@@ -353,48 +353,64 @@ def _cubic_through(s: np.ndarray, values: np.ndarray, ends: tuple[int, int]) -> 
 
 
 def _polyline(spine: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(segments (k, 2), their lengths (k,), arc length at the nodes (k + 1,)) of a polyline."""
-    seg = np.diff(spine, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    return seg, length, np.concatenate([[0.0], np.cumsum(length)])
+    """(segments (..., k, 2), their lengths (..., k), arc length at the nodes (..., k + 1)) of a
+    polyline (..., k + 1, 2), or of a stack of them."""
+    seg = np.diff(spine, axis=-2)
+    length = np.linalg.norm(seg, axis=-1)
+    cum = np.cumsum(length, axis=-1)
+    return seg, length, np.concatenate([np.zeros(cum.shape[:-1] + (1,)), cum], axis=-1)
 
 
 def _camber_coordinates(p: np.ndarray, spine: np.ndarray,
-                        polyline=None) -> tuple[np.ndarray, np.ndarray, float]:
+                        polyline=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, d, length): arc length along the spine polyline (extended past its ends along the end
     tangents) and signed distance from it (left of the spine direction > 0). ``polyline``:
-    ``_polyline(spine)`` when the caller has it."""
+    ``_polyline(spine)`` when the caller has it.
+
+    ``p`` (..., N, 2) and ``spine`` (..., K, 2) may be stacks (sections padded to N points, each
+    with its spine): every point's coordinates are computed alone, from elementwise operations
+    and reductions over the nodes, so a section's values do not depend on the stack it is in.
+    """
     seg, length, cum = _polyline(spine) if polyline is None else polyline
-    tangent = seg / length[:, None]
-    k = len(seg)
+    tangent = seg / length[..., None]
+    k = seg.shape[-2]
+
+    def at(a, i):  # a[..., i, :] for node indices i (..., N, c): (..., N, c, a's width)
+        return np.take_along_axis(a, i.reshape(*i.shape[:-2], -1)[..., None], axis=-2).reshape(
+            *i.shape, a.shape[-1])
+
     # the nearest polyline node (by brute force: 96 nodes, faster than building a tree), then
     # the segments either side of it
-    node = np.argmin((p[:, None, 0] - spine[None, :, 0]) ** 2
-                     + (p[:, None, 1] - spine[None, :, 1]) ** 2, axis=1)
-    cand = np.stack([np.maximum(node - 1, 0), np.minimum(node, k - 1)], axis=1)  # (N, 2), node <= k
-    rel = p[:, None, :] - spine[cand]
-    w = np.einsum("nij,nij->ni", rel, seg[cand]) / length[cand] ** 2
+    node = np.argmin((p[..., :, None, 0] - spine[..., None, :, 0]) ** 2
+                     + (p[..., :, None, 1] - spine[..., None, :, 1]) ** 2, axis=-1)
+    cand = np.stack([np.maximum(node - 1, 0), np.minimum(node, k - 1)], axis=-1)  # node <= k
+    rel = p[..., :, None, :] - at(spine, cand)  # (..., N, 2 candidates, 2)
+    sc = at(seg, cand)
+    lc = at(length[..., None], cand)[..., 0]
+    w = (rel[..., 0] * sc[..., 0] + rel[..., 1] * sc[..., 1]) / lc ** 2
     wc = np.clip(w, 0.0, 1.0)
-    diff = rel - wc[..., None] * seg[cand]
-    pick = np.argmin(np.einsum("nij,nij->ni", diff, diff), axis=1)
-    n = np.arange(len(p))
-    j = cand[n, pick]
-    wj = w[n, pick]
+    diff = rel - wc[..., None] * sc
+    pick = np.argmin(diff[..., 0] ** 2 + diff[..., 1] ** 2, axis=-1)[..., None]
+    j = np.take_along_axis(cand, pick, axis=-1)[..., 0]
+    wj = np.take_along_axis(w, pick, axis=-1)[..., 0]
     extended = ((j == 0) & (wj < 0)) | ((j == k - 1) & (wj > 1))
-    wj = np.where(extended, wj, wc[n, pick])
-    r = rel[n, pick]
-    d = tangent[j, 0] * r[:, 1] - tangent[j, 1] * r[:, 0]
-    return cum[j] + wj * length[j], d, float(cum[-1])
+    wj = np.where(extended, wj, np.take_along_axis(wc, pick, axis=-1)[..., 0])
+    r = np.take_along_axis(rel, pick[..., None], axis=-2)[..., 0, :]
+    tj = at(tangent, j[..., None])[..., 0, :]
+    d = tj[..., 0] * r[..., 1] - tj[..., 1] * r[..., 0]
+    t = np.take_along_axis(cum, j, axis=-1) + wj * np.take_along_axis(length, j, axis=-1)
+    return t, d, cum[..., -1]
 
 
-def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarray:
+def _slab_midpoints(spine: np.ndarray, polyline, camber, n_slabs: int) -> np.ndarray:
     """Points of the midline: in slabs across the spine, the middle of the extreme offsets.
 
-    The middle of the extremes does not depend on how many points each side has. A slab whose
+    ``polyline`` is ``_polyline(spine)``, ``camber`` the points' ``_camber_coordinates``. The
+    middle of the extremes does not depend on how many points each side has. A slab whose
     offsets form one cluster (a gap has removed the other side there) gives no point.
     """
-    seg, _, cum = polyline = _polyline(spine)
-    t, d, total = _camber_coordinates(p, spine, polyline)
+    seg, _, cum = polyline
+    t, d, total = camber
     inside = (t > 0) & (t < total)
     edges = np.linspace(0.0, total, n_slabs + 1)
     slab = np.clip(np.searchsorted(edges, t[inside], side="right") - 1, 0, n_slabs - 1)
@@ -430,16 +446,23 @@ def _slab_midpoints(p: np.ndarray, spine: np.ndarray, n_slabs: int) -> np.ndarra
 
 def _spine(p: np.ndarray) -> np.ndarray:
     """A rough camber line from one end of the section to the other, (_SPINE_NODES, 2)."""
-    m = len(p)
-    a, b = _farthest_pair(p)
-    spine = _cubic_through(_geodesic_fraction(p, a, b), p, (a, b))
-    n_slabs = int(np.clip(m // 5, 6, 30))
+    ends = _farthest_pair(p)
+    spine = _cubic_through(_geodesic_fraction(p, *ends), p, ends)
     for _ in range(2):
-        nodes = np.vstack([p[a], _slab_midpoints(p, spine, n_slabs), p[b]])
-        step = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(step)])
-        spine = _cubic_through(s / s[-1], nodes, (0, len(nodes) - 1))
+        polyline = _polyline(spine)
+        spine = _midline_spine(p, ends, spine, polyline, _camber_coordinates(p, spine, polyline))
     return spine
+
+
+def _midline_spine(p: np.ndarray, ends: tuple[int, int], spine: np.ndarray, polyline,
+                   camber) -> np.ndarray:
+    """The next spine: the cubic through the end points and the slab midpoints of ``spine``
+    (``polyline`` and ``camber``: its ``_polyline`` and the points' ``_camber_coordinates``)."""
+    n_slabs = int(np.clip(len(p) // 5, 6, 30))
+    nodes = np.vstack([p[ends[0]], _slab_midpoints(spine, polyline, camber, n_slabs), p[ends[1]]])
+    step = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    return _cubic_through(s / s[-1], nodes, (0, len(nodes) - 1))
 
 
 def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -540,17 +563,24 @@ _ORDER_CACHE_SIZE = 512
 def _order(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(index, spine, t): the counter-clockwise order, the rough camber line, and each ordered
     point's arc-length coordinate along it (extended past its ends). Read-only arrays, cached by
-    the points' values."""
-    key = (p.shape, p.dtype.str, p.tobytes())
-    hit = _ORDER_CACHE.get(key)
+    the points' values (``_order_sections`` fills the cache for many sections at once)."""
+    hit = _ORDER_CACHE.get(_order_key(p))
     if hit is not None:
         return hit
-    result = _order_points(p)
+    return _remember(p, _order_points(p))
+
+
+def _order_key(p: np.ndarray) -> tuple:
+    return p.shape, p.dtype.str, p.tobytes()
+
+
+def _remember(p: np.ndarray, result: tuple) -> tuple:
+    """``result``, made read-only and cached as the ordering of p."""
     for a in result:
         a.flags.writeable = False
     if len(_ORDER_CACHE) >= _ORDER_CACHE_SIZE:
         _ORDER_CACHE.pop(next(iter(_ORDER_CACHE)), None)
-    _ORDER_CACHE[key] = result
+    _ORDER_CACHE[_order_key(p)] = result
     return result
 
 
@@ -562,7 +592,14 @@ def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     spine = _spine(p)
     t, d, _ = _camber_coordinates(p, spine)
     by_t = np.argsort(t, kind="stable")
-    index = by_t[_bitonic_tour(t[by_t], d[by_t])]
+    return _checked_tour(p, by_t[_bitonic_tour(t[by_t], d[by_t])], spine, t)
+
+
+def _checked_tour(p: np.ndarray, index: np.ndarray, spine: np.ndarray,
+                  t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_order``'s result from the bitonic tour ``index`` of p: turned counter-clockwise,
+    swapped neighbours put back, FitError if the polygon crosses itself away from its gaps."""
+    m = len(p)
     if _signed_area(p[index]) < 0:
         index = np.roll(index[::-1], 1)  # keep the first point first
     index = index[_untangled(p[index])]
@@ -577,6 +614,196 @@ def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             "for its thickness there"
         )
     return index, spine, t[index]
+
+
+#: Sections of at most this many points are ordered together by ``_order_sections`` (on padded
+#: (sections, points, points) arrays); larger ones one by one.
+_BATCH_MAX_POINTS = 300
+#: Largest padded (sections, points, points) array of a batch: 8 MB of floats.
+_BATCH_ENTRIES = 2**20
+
+
+def _order_sections(points_list) -> list:
+    """``_order`` of many sections at once, each result cached as ``_order`` caches it.
+
+    Parameters
+    ----------
+    points_list : sequence of (m, 2) float
+        The points of each section in its plane (as given to ``order_points``).
+
+    Returns
+    -------
+    list
+        Per section, what ``_order(_as_points2(points))`` returns, or the exception it raises
+        (nothing is cached for that section).
+
+    Notes
+    -----
+    The steps of ``_order_points`` run for all sections together where a section's numbers do
+    not depend on the others (elementwise operations on padded arrays, one kNN graph and one
+    Dijkstra call for all): the results are bit for bit those of ``_order``. The convex hull,
+    the cubic fits, the slab midpoints and the final checks stay per section; a section with
+    fewer than 10 or more than ``_BATCH_MAX_POINTS`` points, ties at its 8th neighbour, a
+    disconnected kNN graph or a failure anywhere is ordered by ``_order`` itself.
+    """
+    results = [None] * len(points_list)
+    batched, single = [], []
+    for n, points in enumerate(points_list):
+        try:
+            p = _as_points2(points, "points2")
+        except BladeRepairError as error:
+            results[n] = error
+            continue
+        hit = _ORDER_CACHE.get(_order_key(p))
+        if hit is not None:
+            results[n] = hit
+        else:  # 10 points at least: 8 neighbours and a 9th to tell ties
+            (batched if 10 <= len(p) <= _BATCH_MAX_POINTS else single).append((n, p))
+    # by size, in batches of a bounded padded (sections, points, points) array
+    batched.sort(key=lambda item: len(item[1]))
+    while batched:
+        count = 1
+        while count < len(batched) and (count + 1) * len(batched[count][1]) ** 2 <= _BATCH_ENTRIES:
+            count += 1
+        chunk, batched = batched[:count], batched[count:]
+        for (n, p), result in zip(chunk, _order_batch([p for _, p in chunk]), strict=True):
+            if result is None:
+                single.append((n, p))
+            else:
+                results[n] = _remember(p, result)
+    for n, p in single:
+        try:
+            results[n] = _order(p)
+        except Exception as error:  # noqa: BLE001 -- per section, as the callers' loops do
+            results[n] = error
+    return results
+
+
+def _order_batch(ps: list) -> list:
+    """``_order_points`` of sections of >= 10 points at once; None for a section left to it."""
+    out = [None] * len(ps)
+    live, ends = [], []
+    for n, p in enumerate(ps):
+        try:
+            ends.append(_farthest_pair(p))
+        except InputError:
+            continue
+        live.append(n)
+    if not live:
+        return out
+    fractions = _geodesic_fractions([ps[n] for n in live], ends)
+    kept = [i for i, tau in enumerate(fractions) if tau is not None]
+    if not kept:
+        return out
+    live = [live[i] for i in kept]
+    ends = [ends[i] for i in kept]
+    group = [ps[n] for n in live]
+    spines = [_cubic_through(fractions[i], p, e) for i, p, e in zip(kept, group, ends, strict=True)]
+    pad, valid = _padded(group)
+    sizes = valid.sum(axis=1)
+    for _ in range(2):
+        polyline = _polyline(np.stack(spines))
+        t, d, total = _camber_coordinates(pad, np.stack(spines), polyline)
+        spines = [_midline_spine(p, e, spines[s], [x[s] for x in polyline],
+                                 (t[s, :m], d[s, :m], total[s]))
+                  for s, (p, e, m) in enumerate(zip(group, ends, sizes, strict=True))]
+    t, d, _ = _camber_coordinates(pad, np.stack(spines))
+    by_t = np.argsort(np.where(valid, t, np.inf), axis=1, kind="stable")
+    tours = _bitonic_tours(np.where(valid, np.take_along_axis(t, by_t, axis=1), 0.0),
+                           np.where(valid, np.take_along_axis(d, by_t, axis=1), 0.0), sizes)
+    for s, n in enumerate(live):
+        m = sizes[s]
+        try:
+            out[n] = _checked_tour(group[s], by_t[s, tours[s, :m]], spines[s], t[s, :m])
+        except FitError:
+            continue  # _order raises it
+    return out
+
+
+def _padded(ps: list) -> tuple[np.ndarray, np.ndarray]:
+    """(points (S, M, 2), zero past each section's end; valid (S, M) bool) of S point sets."""
+    sizes = np.array([len(p) for p in ps])
+    valid = np.arange(sizes.max()) < sizes[:, None]
+    pad = np.zeros(valid.shape + (2,))
+    pad[valid] = np.concatenate(ps)
+    return pad, valid
+
+
+def _geodesic_fractions(ps: list, ends: list) -> list:
+    """``_geodesic_fraction`` of several sections of >= 10 points: their kNN graphs as one
+    block-diagonal graph, one Dijkstra call. None for a section whose neighbours are not
+    unique (a tie at the 8th, or a point twice) or whose graph is not connected.
+
+    The neighbours come from brute-force distances, the very values cKDTree computes
+    (sqrt(dx^2 + dy^2)), and Dijkstra's distances are the minima over each node's neighbours,
+    whatever the order it visits them in: the fractions are ``_geodesic_fraction``'s.
+    """
+    pad, valid = _padded(ps)
+    sizes = valid.sum(axis=1)
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    n_all = start[-1]
+    dist = np.sqrt((pad[:, :, None, 0] - pad[:, None, :, 0]) ** 2
+                   + (pad[:, :, None, 1] - pad[:, None, :, 1]) ** 2)
+    dist = np.where(valid[:, None, :], dist, np.inf)
+    near = np.argsort(dist, axis=2, kind="stable")[..., :10]
+    nd = np.take_along_axis(dist, near, axis=2)
+    unique = ~(((nd[..., 1] == 0) | (nd[..., 8] == nd[..., 9])) & valid).any(axis=1)
+    rows = np.repeat(np.arange(n_all), 8)
+    cols = (near[..., 1:9] + start[:-1, None, None])[valid].ravel()
+    key, first = np.unique(np.concatenate([rows * n_all + cols, cols * n_all + rows]),
+                           return_index=True)
+    graph = csr_matrix((np.tile(nd[..., 1:9][valid].ravel(), 2)[first], key % n_all,
+                        np.searchsorted(key // n_all, np.arange(n_all + 1))), shape=(n_all, n_all))
+    g = dijkstra(graph, indices=(start[:-1] + np.array(ends).T).ravel())  # all a, then all b
+    fractions = []
+    for s in range(len(ps)):
+        ga, gb = g[s, start[s]:start[s + 1]], g[len(ps) + s, start[s]:start[s + 1]]
+        ok = unique[s] and not (np.isinf(ga).any() or np.isinf(gb).any())
+        fractions.append(ga / (ga + gb) if ok else None)
+    return fractions
+
+
+def _bitonic_tours(t: np.ndarray, d: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """``_bitonic_tour`` of S sections at once: t, d (S, M), each row sorted by t and padded
+    past its ``sizes[s]`` points with finite values; returns (S, M) int, row s's first
+    ``sizes[s]`` entries its tour.
+
+    The programme's loop over j runs for all sections together (the same operations on each
+    row as ``_bitonic_tour``'s, so the same choices). The walk back labels each point with
+    its path instead of linking it: the tour is 0, the path not through point 1 outwards, the
+    one through it back.
+    """
+    n_sec, m_max = t.shape
+    rows = np.arange(n_sec)
+    step = np.sqrt(np.diff(t, axis=1) ** 2 + np.diff(d, axis=1) ** 2)  # np.linalg.norm's values
+    run = np.concatenate([np.zeros((n_sec, 1)), np.cumsum(step, axis=1)], axis=1)
+    dist = np.hypot(t[:, :, None] - t[:, None, :], d[:, :, None] - d[:, None, :])
+    e = np.empty((n_sec, m_max))  # E(k) = C(k) - S(k + 1)
+    choice = np.zeros((n_sec, m_max), dtype=np.int64)
+    e[:, 0] = step[:, 0] - run[:, 1]
+    for j in range(2, m_max):
+        cand = e[:, : j - 1] + dist[:, j, : j - 1]
+        k = cand.argmin(axis=1)
+        choice[:, j] = k
+        e[:, j - 1] = run[:, j - 1] + cand[rows, k] - run[:, j]
+    # from the state (m - 2, m - 1) back: in state (i, j), i and j end different paths; j - 1
+    # goes on j's path unless it is i, when j's path continues at choice[j], the new i
+    side = np.zeros((n_sec, m_max), dtype=bool)
+    side[rows, sizes - 2] = True
+    i = sizes - 2
+    for j in range(m_max - 1, 1, -1):
+        on = j < sizes
+        turn = on & (i == j - 1)
+        ahead = on & ~turn
+        side[ahead, j - 1] = side[ahead, j]
+        side[turn, choice[turn, j]] = side[turn, j]
+        i = np.where(turn, choice[:, j], i)
+    point = np.arange(m_max)
+    back = side == side[:, 1:2]
+    key = np.where(back, 2 * m_max - point, point)
+    key[:, 0] = -1
+    key[point >= sizes[:, None]] = 3 * m_max
+    return np.argsort(key, axis=1, kind="stable")
 
 
 def _untangled(p2: np.ndarray) -> np.ndarray:
