@@ -157,7 +157,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bladerepair import bspline
-from bladerepair.section import find_gaps, order_points
+from bladerepair.section import _order_sections, find_gaps, order_points
 
 __all__ = [
     "ABSOLUTE_THRESHOLD",
@@ -1269,16 +1269,19 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
 
     Notes
     -----
-    Sections are ordered as the repair orders them; a section that cannot be ordered is skipped
-    here (the repair then says why). Each stage runs on every point of every section at once
-    (one batch of predictions for all sections, one tree for all polyline offsets); only the
-    ordering and each section's two closed quintics of the cross-section stage are per section.
+    Sections are ordered as the repair orders them (all at once, ``section._order_sections``, and
+    cached for the repair); a section that cannot be ordered is skipped here (the repair then
+    says why). Each stage runs on every point of every section at once (one batch of predictions
+    for all sections, one tree for all polyline offsets); only each section's two closed quintics
+    of the cross-section stage are per section.
     """
     frame = measurement.frame
     prepared = []
     untested = []
+    planar = [frame.to_plane(p)[0] for p in measurement.points]
+    _order_sections(planar)  # all at once into the ordering cache, which the loop then reads
     for s in range(measurement.n_sections):
-        uv = frame.to_plane(measurement.points[s])[0]
+        uv = planar[s]
         try:
             order = order_points(uv)
         except Exception:  # noqa: BLE001 - the repair names the problem; here: not tested

@@ -38,6 +38,7 @@ from bladerepair.section import (
     _camber_coordinates,
     _fit_ordered,
     _order,
+    _order_sections,
     find_gaps,
     fit_section,
 )
@@ -559,6 +560,7 @@ def repair_blade(
 
     t0 = time.perf_counter()
     planar = [frame.to_plane(p)[0] for p in measurement.points]
+    _order_sections(planar)  # all at once into the ordering cache, which the loop then reads
     ordered, gaps, camber, spines = [], [], [], []
     for sid, uv in zip(ids, planar, strict=True):
         try:
