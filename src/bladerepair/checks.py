@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.io.measurement import InputWarning
 from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
-from bladerepair.section import _as_points2, _order, find_gaps
+from bladerepair.section import _as_points2, _crossing_pairs, _order, find_gaps
 
 __all__ = [
     "INCH_CHORD",
@@ -329,21 +329,6 @@ def _near_pairs(mid: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
     b = np.arange(len(a)) + np.repeat(start - (np.cumsum(count) - count), count)
     keep = np.abs(ys[a] - ys[b]) <= r
     return order[a[keep]], order[b[keep]]
-
-
-def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple:
-    """The non-adjacent pairs among the polygon's edge pairs (p[i] -> q[i], p[j] -> q[j]) and
-    whether each crosses (symmetric in i and j)."""
-    apart = np.abs(i - j)
-    keep = (apart > 1) & (apart < len(p) - 1)
-    i, j = i[keep], j[keep]
-
-    def orient(a, b, c):
-        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
-                       - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
-
-    a, b, c, d = p[i], q[i], p[j], q[j]
-    return i, j, (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
 
 
 def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:

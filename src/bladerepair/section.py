@@ -541,16 +541,24 @@ def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
                                                         output_type="ndarray")
     if pairs.size == 0:
         return []
-    i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
-    adjacent = (np.abs(i - j) == 1) | (np.abs(i - j) == m - 1)
-    i, j = i[~adjacent], j[~adjacent]
+    i, j, cross = _crossing_pairs(p, q, idx[pairs[:, 0]], idx[pairs[:, 1]])
+    return [(int(x), int(y)) for x, y in zip(i[cross], j[cross], strict=True)]
+
+
+def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple:
+    """The non-adjacent pairs among the closed polygon's edge pairs (p[i] -> q[i], p[j] -> q[j])
+    and whether each crosses properly (symmetric in i and j): the test of :func:`_crossings`
+    and of ``checks.curve_crossing``."""
+    apart = np.abs(i - j)
+    keep = (apart > 1) & (apart < len(p) - 1)
+    i, j = i[keep], j[keep]
 
     def orient(a, b, c):
-        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                       - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
 
-    a, b, c, dd = p[i], q[i], p[j], q[j]
-    cross = (orient(a, b, c) * orient(a, b, dd) < 0) & (orient(c, dd, a) * orient(c, dd, b) < 0)
-    return [(int(x), int(y)) for x, y in zip(i[cross], j[cross], strict=True)]
+    a, b, c, d = p[i], q[i], p[j], q[j]
+    return i, j, (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
 
 
 #: Orderings of recent point sets, by content (read-only arrays): the outlier check, the input
