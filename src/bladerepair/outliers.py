@@ -121,7 +121,13 @@ ends 29 / 12 of 30; in the end sections, edges 71 / 61 of 110, joins 39 / 20 of 
 at the same place in the 2 + 2 adjacent sections, the sampling's own error cancelling) was
 measured tighter still at edges (largest residual on clean blades 6-7 µm at 1 µm noise), but it
 needs the same sections; extrapolated in height for the end sections it found 6 more of 331 edge
-and join outliers at 1 µm, none at 5 µm, with 1-4 more false alarms, and was not kept.
+and join outliers at 1 µm, none at 5 µm, with 1-4 more false alarms, and was not kept. Nor was
+an off-centre window for the second section from an end (1 + 3, an interpolation in height): its
+weight on the adjacent inner section is 3/2, the inverse of that section's weight (2/3) in the
+2 + 2 prediction of the inner one, so an outlier of size D in the second section and one of
+-2D/3 in the third give the same two cross-section deviations (D and -2D/3): the stage cannot
+tell which section holds it. On 5-section blades a 0.05 mm outlier at a join of the middle
+section was then reported in the second or the fourth section instead.
 
 Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
 now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of

@@ -842,10 +842,11 @@ class BladeSurface:
             if active.size == 0:
                 break
             d = self.derivatives(u[active], v[active], 2)
-            S, Su, Sv, Suu, Suv, Svv = d[0, 0], d[1, 0], d[0, 1], d[2, 0], d[1, 1], d[0, 2]
+            S, Su, Sv = d[0, 0], d[1, 0], d[0, 1]
             r = S - q[active]
             f = _dot(r, r)
-            a11, a12, a22 = _dot(Su, Su), _dot(Su, Sv), _dot(Sv, Sv)
+            # the step, computed for all, used where the point was accepted (below)
+            g1, g2, a11, a22, su, sv, h11, h12, h22 = _closest_step(d, r)
             # Uphill: beyond the round-off of f = |S - q|^2 (|S - q| is off by ~eps |S|).
             pf = prev_f[active]
             uphill = f > pf * (1 + 1e-12) + np.sqrt(pf) * round_off + 1e-30
@@ -853,7 +854,7 @@ class BladeSurface:
             stalled = uphill & (np.abs(last_su[active]) * np.sqrt(a11)
                                 + np.abs(last_sv[active]) * np.sqrt(a22) <= 10 * tol)
             ok = ~uphill
-            # Accepted: keep the values; then the Newton step (computed for all, used where ok).
+            # Accepted: keep the values.
             every = not np.any(uphill)
             acc = active if every else active[ok]
             if every:
@@ -864,9 +865,6 @@ class BladeSurface:
                 prev_f[acc] = f[ok]
             prev_u[acc], prev_v[acc] = u[acc], v[acc]
             vv = v[active]
-            g1, g2 = _dot(r, Su), _dot(r, Sv)
-            su, sv, h11, h12, h22 = _newton_step(g1, g2, a11, a12, a22, a11 + _dot(r, Suu),
-                                                 a12 + _dot(r, Suv), a22 + _dot(r, Svv))
             pinned = ((vv <= v_lo) & (sv < 0)) | ((vv >= v_hi) & (sv > 0))
             su = np.where(pinned, -g1 / h11, su)
             sv = np.where(pinned, 0.0, sv)
@@ -935,14 +933,7 @@ class BladeSurface:
                 dist[uphill] = np.linalg.norm(r[uphill], axis=1)
             best[active] = dist
             su, sv = d[1, 0], d[0, 1]
-            g1 = np.einsum("ij,ij->i", r, su)
-            g2 = np.einsum("ij,ij->i", r, sv)
-            a11 = np.einsum("ij,ij->i", su, su)
-            a12 = np.einsum("ij,ij->i", su, sv)
-            a22 = np.einsum("ij,ij->i", sv, sv)
-            step_u, step_v, h11, _, _ = _newton_step(
-                g1, g2, a11, a12, a22, a11 + np.einsum("ij,ij->i", r, d[2, 0]),
-                a12 + np.einsum("ij,ij->i", r, d[1, 1]), a22 + np.einsum("ij,ij->i", r, d[0, 2]))
+            g1, g2, _, _, step_u, step_v, h11, _, _ = _closest_step(d, r)
             vv = v[active]
             pinned = ((vv <= v_lo) & (g2 > 0)) | ((vv >= v_hi) & (g2 < 0))
             step_u = np.where(pinned, -g1 / h11, step_u)
@@ -1253,6 +1244,18 @@ class _Correspondence:
 def _signed_area(points: np.ndarray) -> float:
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _closest_step(d: np.ndarray, r: np.ndarray):
+    """The gradient (g1, g2) of |S - q|^2 / 2, the first fundamental form's a11, a22 and the
+    :func:`_newton_step` (su, sv, h11, h12, h22), from the surface's derivatives ``d`` (order 2,
+    :meth:`BladeSurface.derivatives`) and the residuals ``r = S - q``: the shared core of both
+    projections' Newton iterations."""
+    su, sv = d[1, 0], d[0, 1]
+    g1, g2 = _dot(r, su), _dot(r, sv)
+    a11, a12, a22 = _dot(su, su), _dot(su, sv), _dot(sv, sv)
+    return (g1, g2, a11, a22) + _newton_step(g1, g2, a11, a12, a22, a11 + _dot(r, d[2, 0]),
+                                             a12 + _dot(r, d[1, 1]), a22 + _dot(r, d[0, 2]))
 
 
 def _newton_step(g1, g2, a11, a12, a22, h11, h12, h22):
