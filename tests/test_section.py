@@ -754,6 +754,45 @@ def test_edge_misfit_is_the_better_of_the_circle_and_ellipse_fits():
         fit_ellipse(np.r_[run, [[np.nan, 0.0]]])
 
 
+def test_stacked_edge_misfits_and_lockstep_fits_agree_with_one_at_a_time():
+    """``_edge_misfits`` of a stack of runs (circles, ellipses, 5 points, collinear, a circle
+    already good enough) is ``_edge_misfit`` of each to round-off; ``_fit_ordered_sections``
+    (edge searches in lockstep, their misfits stacked) fits each section as ``_fit_ordered``
+    does, and returns a section's error in its place."""
+    rng = np.random.default_rng(6)
+    runs, goods = [], []
+    for n, aspect, noise, good in ((7, 1.0, 1e-3, 0.0), (9, 1.6, 1e-3, 0.0), (12, 1.0, 0.0, 0.0),
+                                   (5, 1.3, 1e-4, 0.0), (8, 1.6, 1e-3, np.inf), (15, 2.0, 1e-2, 0.0)):
+        psi = np.linspace(-1.4, 1.4, n)
+        runs.append(np.c_[40 + 0.5 * aspect * np.cos(psi), -3 + 0.5 * np.sin(psi)]
+                    + rng.normal(0, noise, (n, 2)))
+        goods.append(good)
+    runs.append(np.c_[np.linspace(0, 1, 7), np.linspace(0, 2, 7)])  # collinear: neither fits
+    goods.append(0.0)
+    got = section_module._edge_misfits(runs, goods)
+    for run, good, (worst, rms) in zip(runs, goods, got, strict=True):
+        assert (worst, rms) == pytest.approx(section_module._edge_misfit(run, good), rel=1e-9,
+                                             abs=1e-14)
+    assert got[-1] == (np.inf, np.inf)
+
+    blade = preset("compressor")
+    m = measure(blade, blade.heights(10), noise=0.001, rng=0)
+    ordered, camber = [], []
+    for sid in m.ids:
+        pts = m.points[m.rows(sid)][:, :2]
+        index, _, t = section_module._order(pts)
+        ordered.append(pts[index])
+        camber.append(t)
+    ordered.append(ordered[0][:4])  # too few points: its InputError, in its place
+    camber.append(camber[0][:4])
+    fits = section_module._fit_ordered_sections(ordered, camber, list(range(len(ordered))))
+    assert isinstance(fits[-1], InputError)
+    for n, (p, t, fit) in enumerate(zip(ordered[:-1], camber[:-1], fits[:-1], strict=True)):
+        alone = section_module._fit_ordered(p, t, height=n)
+        assert np.array_equal(fit.curve.c, alone.curve.c) and np.array_equal(fit.joins, alone.joins)
+        assert fit.part_names == alone.part_names and fit.height == n
+
+
 def _ordering_cases():
     """Sections for the batched ordering: analytic shapes intact, shuffled, noisy, cut by gaps;
     synthetic CMM sections with defects; point sets it must reject or leave to ``_order``."""

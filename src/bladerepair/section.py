@@ -1186,6 +1186,84 @@ def _edge_misfit(run: np.ndarray, good: float = 0.0) -> tuple[float, float]:
     return best
 
 
+def _edge_misfits(runs: list, goods) -> list[tuple[float, float]]:
+    """:func:`_edge_misfit` of many runs (with their ``goods``) at once: stacked, padded with
+    zero rows, in one pass of NumPy calls whose per-call overhead is paid once (~12 single
+    calls' worth). The values are :func:`_edge_misfit`'s to round-off (sums over the padding,
+    BLAS's products; the eigenvectors are dgeev's)."""
+    pad, valid = _padded(runs)
+    n = valid.sum(axis=1)
+    rel = np.where(valid[..., None], pad - pad.sum(axis=1)[:, None] / n[:, None, None], 0.0)
+    scale = np.sqrt(np.einsum("rij,rij->r", rel, rel) / n)
+    d = np.empty(valid.shape + (6,))
+    q = np.divide(rel, scale[:, None, None], out=d[..., 3:5])
+    np.multiply(q, q[..., :1], out=d[..., :2])
+    np.multiply(q[..., 1], q[..., 1], out=d[..., 2])
+    d[..., 5] = valid
+    gram = np.swapaxes(d, 1, 2) @ d
+    g = gram.reshape(-1, 36).T  # g[6 i + j]: the (i, j) entries of all runs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # the circle: centred, |q|^2 = 2 q.c + s splits into the scatter system for c and
+        # s = mean |q|^2
+        sxx, sxy, syy = g[21], g[22], g[28]
+        det = sxx * syy - sxy * sxy
+        bx, by = 0.5 * (g[3] + g[15]), 0.5 * (g[4] + g[16])
+        cx, cy = (bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det
+        radius = np.sqrt((g[5] + g[17]) / n + cx * cx + cy * cy)
+        res = np.where(valid, np.abs(np.hypot(q[..., 0] - cx[:, None], q[..., 1] - cy[:, None])
+                                     - radius[:, None]), 0.0)
+        circle_ok = det > 1e-12 * (sxx + syy) ** 2  # else (nearly) collinear: no circle
+        cmax = np.where(circle_ok, res.max(axis=1) * scale, np.inf)
+        crms = np.where(circle_ok, np.sqrt(np.einsum("ri,ri->r", res, res) / n) * scale, np.inf)
+        # the ellipse (Halir-Flusser, as _conic_of): T = -S3^-1 S2^T by the adjugate of S3
+        a00, a01, a02, a11, a12, a22 = g[21], g[22], g[23], g[28], g[29], g[35]
+        c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+        c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+        det3 = a00 * c00 + a01 * c01 + a02 * c02
+        adj = np.stack([c00, c01, c02, c01, c11, c12, c02, c12, c22], axis=1).reshape(-1, 3, 3)
+        tmat = -(adj @ np.swapaxes(gram[:, :3, 3:], 1, 2)) / det3[:, None, None]
+        mmat = gram[:, :3, :3] + gram[:, :3, 3:] @ tmat
+    ok = (n >= 6) & (det3 != 0.0) & np.isfinite(mmat).all(axis=(1, 2))
+    cmat = np.stack([mmat[:, 2] / 2, -mmat[:, 1], mmat[:, 0] / 2], axis=1)
+    cmat[~ok] = np.eye(3)  # np.linalg.eig rejects the whole stack for one non-finite matrix
+    tmat[~ok] = 0.0
+    # C1^-1 M, C1 the ellipse constraint: its eigenvectors (dgeev's, per matrix), real parts
+    real = _eigenvectors(cmat).real
+    cond = 4 * real[:, 0] * real[:, 2] - real[:, 1] ** 2  # a^T C1 a: > 0 for an ellipse
+    j = np.argmax(np.where(cond > 0, cond, -1.0), axis=1)
+    rows = np.arange(len(runs))
+    ok &= cond[rows, j] > 0
+    a1 = real[rows, :, j]
+    coef = np.concatenate([a1, (tmat @ a1[..., None])[..., 0]], axis=1)
+    coef /= np.linalg.norm(coef, axis=1)[:, None]
+    # Q and its gradient (2 A x + B y + D, B x + 2 C y + E) at the points
+    value = (d @ coef[..., None])[..., 0]
+    a, b, c, dx, dy = (coef[:, k, None] for k in range(5))
+    x, y = q[..., 0], q[..., 1]
+    grad = np.hypot(2 * a * x + b * y + dx, b * x + 2 * c * y + dy)
+    dist = np.where(valid, np.abs(value) / np.maximum(grad, 1e-300), 0.0) * scale[:, None]
+    emax = dist.max(axis=1)
+    ellipse = ok & ~(cmax <= np.asarray(goods)) & (emax < cmax)
+    emax = np.where(ellipse, emax, cmax)
+    erms = np.where(ellipse, np.sqrt(np.einsum("ri,ri->r", dist, dist) / n), crms)
+    return list(zip(emax.tolist(), erms.tolist(), strict=True))
+
+
+def _eigenvectors(a: np.ndarray) -> np.ndarray:
+    """np.linalg.eig's eigenvectors of a stack of finite matrices (LAPACK's dgeev, per matrix);
+    NaN for a matrix whose eigenproblem does not converge."""
+    try:
+        return np.linalg.eig(a)[1]
+    except np.linalg.LinAlgError:  # raised for the stack: find the culprits one by one
+        out = np.full(a.shape, np.nan, dtype=complex)
+        for i, x in enumerate(a):
+            try:
+                out[i] = np.linalg.eig(x)[1]
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def _ellipse_of(coef: np.ndarray, origin: np.ndarray, scale: float, rms: float) -> Ellipse:
     a, b, c, d, e, f = coef
     m2 = np.array([[a, b / 2], [b / 2, c]])
@@ -1295,6 +1373,20 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
     circle through 3 points is used.
     """
     p = _as_points2(ordered_points, "ordered_points")
+    return _raised(_run_searches([_edge_search(p, tip, gaps, tolerance, allowed)])[0])
+
+
+def _raised(result):
+    """A batch's result for one item: raised if it is the exception it failed with."""
+    if isinstance(result, Exception):
+        raise result
+    return result
+
+
+def _edge_search(p: np.ndarray, tip: int, gaps, tolerance: float = EDGE_TOLERANCE, allowed=None):
+    """:func:`fit_edge`'s search as a generator: it yields misfit requests ``(run points, good)``
+    (the arguments of one :func:`_edge_misfits` entry), is sent each one's answer, and returns
+    the Edge. :func:`_run_searches` runs many searches at once, their requests stacked."""
     m = len(p)
     gap_starts = {int(i) % m for i, _ in gaps}
     limit = max(3, int(_EDGE_MAX_FRACTION * m))
@@ -1311,14 +1403,14 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
         if hi - lo + 1 < limit and not blocked(lo - 1):
             lo -= 1
 
-    def misfit(run_lo: int, run_hi: int, good: float = 0.0) -> tuple[float, float]:
-        return _edge_misfit(p[np.arange(run_lo, run_hi + 1) % m], good)
+    def run(run_lo: int, run_hi: int) -> np.ndarray:
+        return p[np.arange(run_lo, run_hi + 1) % m]
 
     # Grow: a stretch of points joins the run when the circle or ellipse fitted through the run
     # and the stretch leaves no residual above the threshold. Refitting (rather than extrapolating
     # the run's conic) keeps the test at the noise level. Each end gallops: the stretch doubles
     # while it fits and halves when it does not, so a long edge costs O(log n) fits.
-    rms = misfit(lo, hi)[1] if hi - lo + 1 >= 6 else 0.0
+    rms = (yield run(lo, hi), 0.0)[1] if hi - lo + 1 >= 6 else 0.0
     step = {-1: 1, 1: 1}
     done = {-1: False, 1: False}
     while not (done[-1] and done[1]):
@@ -1334,9 +1426,10 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
                 done[side] = True
                 continue
             threshold = max(tolerance, EDGE_NOISE_FACTOR * (rms if np.isfinite(rms) else 0.0))
-            trial = misfit(lo - k, hi, threshold) if side < 0 else misfit(lo, hi + k, threshold)
+            grown = (lo - k, hi) if side < 0 else (lo, hi + k)
+            trial = yield run(*grown), threshold
             if trial[0] <= threshold:
-                lo, hi = (lo - k, hi) if side < 0 else (lo, hi + k)
+                lo, hi = grown
                 rms = trial[1]
                 step[side] = 2 * k
             elif k > 1:
@@ -1345,6 +1438,42 @@ def fit_edge(ordered_points, tip: int, *, gaps=(), tolerance: float = EDGE_TOLER
                 done[side] = True
     touching = any((i % m) in gap_starts for i in range(lo - 1, hi + 1))
     return Edge(start=lo, stop=hi, tip=tip, sampled=not touching and hi - lo + 1 >= 3)
+
+
+#: Rounds of ``_run_searches`` with at least this many misfits to compute stack them.
+_STACK_MIN = 16
+
+#: What the fit of one section's points may raise: a batch keeps it as that section's result.
+_FIT_ERRORS = (BladeRepairError, np.linalg.LinAlgError, ValueError)
+
+
+def _run_searches(searches: list) -> list:
+    """The results of edge-search generators (:func:`_edge_search`, :func:`_best_edge`) run in
+    lockstep: each round answers the requests of all searches still running, in one
+    :func:`_edge_misfits` call when there are ``_STACK_MIN`` of them or more. A search that
+    raises one of ``_FIT_ERRORS`` has the exception as its result."""
+    results = [None] * len(searches)
+    pending = {}
+
+    def advance(i: int, answer) -> None:
+        try:
+            pending[i] = searches[i].send(answer)
+        except StopIteration as stop:
+            results[i] = stop.value
+        except _FIT_ERRORS as error:  # this search's failure, not the others'
+            results[i] = error
+
+    for i in range(len(searches)):
+        advance(i, None)
+    while pending:
+        asked = list(pending.items())
+        pending.clear()
+        requests = [r for _, r in asked]
+        answers = (_edge_misfits(*zip(*requests, strict=True)) if len(requests) >= _STACK_MIN
+                   else [_edge_misfit(run, good) for run, good in requests])
+        for (i, _), answer in zip(asked, answers, strict=True):
+            advance(i, answer)
+    return results
 
 
 def edge_shape(points) -> Circle | Ellipse:
@@ -1713,20 +1842,63 @@ def _fit_ordered(ordered, t, *, height: float = 0.0, exponent: float = 0.5,
     third result): the same Section without ordering them a second time (ordering is half the
     cost of a fit; ordering ordered points gives the identity and the same camber coordinates to
     round-off, checked on every preset)."""
-    p = _check_section_points(ordered, tol)
-    return _split(p, np.asarray(t, dtype=np.float64), height=height, exponent=exponent,
-                  leading_edge_near=leading_edge_near)[0]
+    fit, = _fit_ordered_sections([ordered], [t], [height], exponent=exponent, tol=tol,
+                                 leading_edge_near=[leading_edge_near])
+    return _raised(fit)
 
 
-def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed) -> Edge:
+def _fit_ordered_sections(ordered_list, t_list, heights, *, exponent: float = 0.5,
+                          tol: Tolerances = DEFAULT_TOLERANCES, leading_edge_near=None) -> list:
+    """``_fit_ordered`` of many sections at once: their edge searches run in lockstep, each
+    round's misfits stacked in one computation (the searches' decisions are those of one
+    section alone).
+
+    Parameters
+    ----------
+    ordered_list, t_list : sequences of (m_i, 2) and (m_i,) float
+        Per section, its ordered points and their camber coordinates (``_fit_ordered``).
+    heights : sequence of float
+    exponent, tol
+        As ``_fit_ordered``'s, for every section.
+    leading_edge_near : sequence of (2,) float or None, optional
+        Per section, as ``_fit_ordered``'s.
+
+    Returns
+    -------
+    list
+        Per section, the Section ``_fit_ordered`` returns or the exception (one of
+        ``_FIT_ERRORS``) it raises; any other exception is raised.
+    """
+    near = [None] * len(ordered_list) if leading_edge_near is None else list(leading_edge_near)
+    results, jobs, searches = [None] * len(ordered_list), [], []
+    for n, (ordered, t) in enumerate(zip(ordered_list, t_list, strict=True)):
+        try:
+            p = _check_section_points(ordered, tol)
+        except _FIT_ERRORS as error:
+            results[n] = error
+            continue
+        jobs.append((n, p))
+        searches += _edge_searches(p, np.asarray(t, dtype=np.float64), ())
+    edges = _run_searches(searches)
+    for s, (n, p) in enumerate(jobs):
+        try:
+            results[n] = _split_at(p, [_raised(e) for e in edges[2 * s: 2 * s + 2]],
+                                   height=heights[n], exponent=exponent,
+                                   leading_edge_near=near[n])[0]
+        except _FIT_ERRORS as error:
+            results[n] = error
+    return results
+
+
+def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed):
     """The longest edge run grown from the tip or one of its neighbours (a tip next to the end
-    of an arc would seed the conic with a side point)."""
+    of an arc would seed the conic with a side point): a search for :func:`_run_searches`."""
     m = len(ordered)
-    best = fit_edge(ordered, tip, gaps=gaps, allowed=allowed)
+    best = yield from _edge_search(ordered, tip, gaps, allowed=allowed)
     for seed in (tip - 1, tip + 1):
         if best.stop - best.start >= 6:
             break
-        e = fit_edge(ordered, seed % m, gaps=gaps, allowed=allowed)
+        e = yield from _edge_search(ordered, seed % m, gaps, allowed=allowed)
         if e.stop - e.start > best.stop - best.start:
             best = e
     if best.stop - best.start < 2:  # a gap on both sides of the tip: keep 3 points, unsampled
@@ -1763,11 +1935,25 @@ def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float
 
     Returns the section and the shift: ``section.points[i] == ordered[(i + shift) % m]``.
     """
-    m = len(ordered)
+    edges = [_raised(e) for e in _run_searches(_edge_searches(ordered, t, gaps))]
+    return _split_at(ordered, edges, height=height, exponent=exponent,
+                     leading_edge_near=leading_edge_near)
+
+
+def _edge_searches(ordered: np.ndarray, t: np.ndarray, gaps) -> list:
+    """The searches (:func:`_best_edge`) for the two edges of ordered points, about the ends of
+    their camber coordinate t."""
     tips = (int(np.argmin(t)), int(np.argmax(t)))
     depth = _EDGE_MAX_DEPTH * (t.max() - t.min())
     allowed = (t <= t.min() + depth, t >= t.max() - depth)
-    edges = [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
+    return [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
+
+
+def _split_at(ordered: np.ndarray, edges: list, *, height: float, exponent: float,
+              leading_edge_near=None) -> tuple[Section, int]:
+    """:func:`_split` of ordered points whose two edges (the results of ``_edge_searches``)
+    are found."""
+    m = len(ordered)
     shapes = [_edge_shape_or_none(ordered[e.indices(m)]) if e.sampled else None for e in edges]
     radii = [_edge_radius(ordered, e, shape) for e, shape in zip(edges, shapes, strict=True)]
     if leading_edge_near is not None:
