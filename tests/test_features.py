@@ -301,9 +301,37 @@ def test_pruned_disc_scan_is_the_full_scan(fitted):
     for rows in fitted.values():
         for sec, _, _ in rows:
             q = bspline._evaluate(sec.curve, uq)[0]
-            got = features_module._tangent_discs(sec.curve, u, q, uq)
+            got = features_module._tangent_discs([sec.curve], u[None], q[None], uq)
             for a, b in zip(got, _full_disc_scan(sec.curve, u, q, uq), strict=True):
-                assert np.array_equal(a, b)
+                assert np.array_equal(a[0], b)
+
+
+def test_features_of_many_sections_are_those_of_each(fitted):
+    # the batched features (disc scans in chunks, extents side by side, each Newton iteration
+    # stopping on its own) are, bit for bit, those of each section alone
+    sections = [sec for rows in fitted.values() for sec, _, _ in rows]
+    together = features_module._features(sections, [[]] * len(sections))
+    for sec, f in zip(sections, together, strict=True):
+        alone = features_module._features([sec], [[]])[0]
+        for key in Features.KEYS:
+            a, b = getattr(f, key), getattr(alone, key)
+            assert (a is None and b is None) or np.array_equal(a, b), key
+    fresh = [fit_section(sec.points, height=sec.height) for sec in sections[:4]]
+    listed = features_module.sections_features(fresh + fresh[:1])
+    assert listed[4] is listed[0] is section_features(fresh[0])  # kept with the section
+
+
+def test_curves_evaluated_together_are_evaluated_alone(fitted):
+    sections = [sec for rows in fitted.values() for sec, _, _ in rows]
+    curves = bspline._CurveStack([s.curve for s in sections], 3)
+    rng = np.random.default_rng(3)
+    which = rng.integers(len(sections), size=500)
+    x = rng.uniform(-0.5, 1.5, size=500)  # wrapped, as the curves are closed
+    got = curves(which, x)
+    for k, sec in enumerate(sections):
+        at = which == k
+        want = bspline._evaluate(sec.curve, x[at], (0, 1, 2))
+        assert np.array_equal(got[:, at], want)
 
 
 def test_registrable_is_whether_point_features_can_register(fitted):

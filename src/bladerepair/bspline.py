@@ -711,6 +711,46 @@ def _evaluate(spline: BSpline, x, nus=(0,)) -> np.ndarray:
     return out[[nu - lo for nu in nus]]
 
 
+class _CurveStack:
+    """Closed curves evaluated together: ``_evaluate`` of each, bit for bit, for the parameters
+    of all of them in one span search and one contraction (their cached derivative tables,
+    ``_table``, stacked). A call of ``_evaluate`` is ~15 µs of overhead, and Newton iterations
+    over many sections (the features' chord extents) make several per section.
+
+    Parameters
+    ----------
+    curves : sequence of BSpline
+        Closed curves, all of the same dimension d.
+    rows : int
+        Derivatives 0..rows-1 are wanted.
+    """
+
+    def __init__(self, curves, rows: int):
+        tables = [_table(c, rows) for c in curves]
+        knots = [kd for kd, _ in tables]
+        self.dim = np.asarray(curves[0].c).reshape(len(curves[0].c), -1).shape[1]
+        self.table = np.concatenate([q[:, :self.dim * rows] for _, q in tables])  # (spans, rows d, k+1)
+        self.rows = rows
+        # each curve's inner knots (padded with inf) and the index of its first span
+        self.inner = np.full((len(knots), max(len(kd.inner) for kd in knots)), np.inf)
+        for row, kd in zip(self.inner, knots, strict=True):
+            row[:len(kd.inner)] = kd.inner
+        self.first = np.cumsum([0] + [len(kd.left) for kd in knots[:-1]])
+        self.left = np.concatenate([kd.left for kd in knots])
+        self.scale = np.concatenate([kd.scale for kd in knots])
+        self.a = np.array([kd.a for kd in knots])
+        self.period = np.array([kd.b - kd.a for kd in knots])
+
+    def __call__(self, which: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """(rows, N, d): derivatives 0..rows-1 of curve ``which[i]`` at ``x[i]``."""
+        a = self.a[which]
+        x = a + np.mod(x - a, self.period[which])  # a + (x - a) = x for a = 0, as _Knots.locate
+        # searchsorted(inner, x, "right") on each curve's own knots
+        j = self.first[which] + np.sum(self.inner[which] <= x[:, None], axis=1)
+        out = _apply(self.table, j, (x - self.left[j]) * self.scale[j])
+        return out.reshape(len(x), self.rows, self.dim).transpose(1, 0, 2)
+
+
 def _powers(h: np.ndarray, nu: int, k: int) -> np.ndarray:
     """(N, k+1): d^nu/dh^nu of h^p, p = 0..k."""
     out = np.zeros((h.shape[0], k + 1))

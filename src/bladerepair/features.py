@@ -46,7 +46,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from bladerepair._arrays import frozen_copy as _frozen
-from bladerepair.bspline import _evaluate, project_points
+from bladerepair.bspline import _CurveStack, _evaluate, project_points
 from bladerepair.errors import FitError, InputError
 from bladerepair.section import (
     EDGE_SHAPE_KEY,
@@ -64,7 +64,7 @@ from bladerepair.section import (
     find_gaps,
 )
 
-__all__ = ["Features", "noses", "point_features", "section_features"]
+__all__ = ["Features", "noses", "point_features", "section_features", "sections_features"]
 
 #: Contact parameters scanned for the inscribed circles (per side) and curve samples they are
 #: tested against: enough to seed Newton's method inside its basin; the result is then exact.
@@ -74,6 +74,8 @@ _SCAN_U = np.linspace(0.0, 1.0, _SCAN_SAMPLES, endpoint=False)
 _SCAN_U.flags.writeable = False
 #: Consecutive samples per block of the disc scan's pruning (divides ``_SCAN_SAMPLES``).
 _DISC_BLOCK = 32
+#: Sections scanned together (``_disc_scans``).
+_DISC_SECTIONS = 8
 #: With a gap, the scanned discs this many steps either side of the thickest must touch sampled
 #: stretches only (5 % of the suction side each way).
 _MAX_NEIGHBOURS = 3
@@ -170,44 +172,58 @@ def _disc_radii(dx, dy, nx, ny) -> np.ndarray:
         return np.where(den > 1e-12 * np.sqrt(num + 1e-300), num / den, np.inf)
 
 
-def _tangent_discs(curve: BSpline, u: np.ndarray, q: np.ndarray, uq: np.ndarray):
-    """Largest discs inside the curve tangent to it at ``curve(u)``.
+def _tangent_discs(curves, u: np.ndarray, q: np.ndarray, uq: np.ndarray):
+    """Largest discs inside each of several curves tangent to it at ``curve(u)``.
 
     A disc tangent at p with inward normal n passes through q for radius |q - p|^2 / (2 (q - p).n);
-    the largest disc inside is the smallest such radius over the curve (samples q, a multiple of
-    ``_DISC_BLOCK`` of them). Returns the radii (parabola-refined in the sample index), centres
-    and the parameter of the other contact.
+    the largest disc inside is the smallest such radius over the curve (samples q at parameters
+    ``uq``, a multiple of ``_DISC_BLOCK`` of them). ``u`` (S, nu) and ``q`` (S, nq, 2) are the
+    contacts and samples of the S ``curves``, all scanned together (a section's scan is ~40
+    small array operations). Returns the radii (S, nu, parabola-refined in the sample index),
+    centres (S, nu, 2) and the parameters of the other contacts (S, nu).
     """
-    p, n = _inward(curve, u)
-    nu, nq = len(u), len(q)
+    p, n = np.moveaxis(np.array([_inward(c, x) for c, x in zip(curves, u, strict=True)]), 1, 0)
+    s_count, nu, nq = *u.shape, q.shape[1]
     # Exact pruning: the radius through q is at least |q - p| / 2, so a block of consecutive
     # samples whose nearest possible point is farther from p than twice the radius through its
     # centre sample cannot hold a row's minimum (nor tie it). Only the ~12 % of (contact, block)
     # pairs left are scanned; the radii there are the same numbers as a full scan's.
-    blocks = q.reshape(-1, _DISC_BLOCK, 2)
-    mid = blocks[:, _DISC_BLOCK // 2]
-    spread = np.sqrt(np.max(np.sum((blocks - mid[:, None]) ** 2, axis=2), axis=1))
-    dx, dy = mid[None, :, 0] - p[:, None, 0], mid[None, :, 1] - p[:, None, 1]
-    bound = np.min(_disc_radii(dx, dy, n[:, None, 0], n[:, None, 1]), axis=1)
+    blocks = q.reshape(s_count, -1, _DISC_BLOCK, 2)
+    mid = blocks[:, :, _DISC_BLOCK // 2]
+    spread = np.sqrt(np.max(np.sum((blocks - mid[:, :, None]) ** 2, axis=3), axis=2))
+    dx, dy = mid[:, None, :, 0] - p[:, :, None, 0], mid[:, None, :, 1] - p[:, :, None, 1]
+    bound = np.min(_disc_radii(dx, dy, n[:, :, None, 0], n[:, :, None, 1]), axis=2)
     # 1e-9: the round-off of the distances and radii, generously
-    lower = np.sqrt(dx * dx + dy * dy) * (1 - 1e-9) - spread * (1 + 1e-9)
-    i, b = np.nonzero(lower <= 2 * (1 + 1e-9) * bound[:, None])
-    cols = b[:, None] * _DISC_BLOCK + np.arange(_DISC_BLOCK)
-    rho = np.full((nu, nq), np.inf)
-    rho[i[:, None], cols] = _disc_radii(q[cols, 0] - p[i, None, 0], q[cols, 1] - p[i, None, 1],
-                                        n[i, None, 0], n[i, None, 1])
-    j = np.argmin(rho, axis=1)
+    lower = np.sqrt(dx * dx + dy * dy) * (1 - 1e-9) - spread[:, None] * (1 + 1e-9)
+    # the (section, contact, block) triples left, in C order: each row (section, contact) keeps
+    # one at least (the block of its bound), its blocks in sample order
+    s, i, b = np.nonzero(lower <= 2 * (1 + 1e-9) * bound[..., None])
+    row = s * nu + i
+    flat = (s * nq + b * _DISC_BLOCK)[:, None] + np.arange(_DISC_BLOCK)  # into q as (S nq, 2)
+    rho = _disc_radii(q[..., 0].take(flat) - p[..., 0].take(row)[:, None],
+                      q[..., 1].take(flat) - p[..., 1].take(row)[:, None],
+                      n[..., 0].take(row)[:, None], n[..., 1].take(row)[:, None])
+    # each row's minimum and its first sample (np.argmin of the row's full scan): the first
+    # triple of the row that reaches it, at its first column that does
+    starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
+    block_min = rho.min(axis=1)
+    r1 = np.minimum.reduceat(block_min, starts)
+    hit = np.flatnonzero(block_min == r1[row])
+    first = hit[np.r_[True, row[hit][1:] != row[hit][:-1]]]
+    j = (b[first] * _DISC_BLOCK + np.argmin(rho[first], axis=1)).reshape(s_count, nu)
+    r1 = r1.reshape(s_count, nu)
     # the samples either side of each minimum, for the parabola (they may be in pruned blocks)
     side = np.stack([(j - 1) % nq, (j + 1) % nq])
-    r0, r2 = _disc_radii(q[side, 0] - p[:, 0], q[side, 1] - p[:, 1], n[:, 0], n[:, 1])
-    r1 = rho[np.arange(nu), j]
+    at = np.arange(s_count)[:, None]
+    r0, r2 = _disc_radii(q[at, side, 0] - p[..., 0], q[at, side, 1] - p[..., 1],
+                         n[..., 0], n[..., 1])
     with np.errstate(invalid="ignore"):  # inf - inf next to a contact with no disc: not used
         curv = r0 - 2 * r1 + r2
         ok = np.isfinite(curv) & (curv > 0)
         shift = np.where(ok, 0.5 * (r0 - r2) / np.where(ok, curv, 1.0), 0.0)
         radius = np.where(ok, r1 - 0.25 * (r0 - r2) * shift, r1)
     step = uq[1] - uq[0]
-    return radius, p + radius[:, None] * n, np.mod(uq[j] + shift * step, 1.0)
+    return radius, p + radius[..., None] * n, np.mod(uq[j] + shift * step, 1.0)
 
 
 def _double_normal(curve: BSpline, u1: float, u2: float) -> tuple[np.ndarray, bool]:
@@ -270,31 +286,35 @@ def _area_centroid(curve: BSpline) -> tuple[float, np.ndarray]:
     return area, np.array([cx, cy])
 
 
-def _extent(curve: BSpline, direction: np.ndarray, samples=None) -> tuple[float, float, np.ndarray]:
-    """(min, max) of curve(u) . direction and the two parameters, Newton-refined from samples.
+def _extents(curves: _CurveStack, which: np.ndarray, directions: np.ndarray, samples: np.ndarray):
+    """(min, max) of curve(u) . direction and the two parameters, Newton-refined from samples:
+    (S,), (S,), (S, 2) for the curves ``which`` of ``curves``, ``directions`` (S, 2).
 
-    ``samples``: the curve at ``_SCAN_U`` (the disc scan's samples). They only seed Newton,
-    which then finds the extremes to round-off: seeded from these 1024 samples or from 4096, 512
-    or 256 the extents of all sections of the bench cases agree to 1e-14 mm, so the scan's
-    samples serve (the 4096 evaluations this took before were a third of the features' cost).
+    ``samples``: the curves at ``_SCAN_U`` (the disc scan's samples, (S, n, 2)). They only seed
+    Newton, which then finds the extremes to round-off: seeded from these 1024 samples or from
+    4096, 512 or 256 the extents of all sections of the bench cases agree to 1e-14 mm, so the
+    scan's samples serve (the 4096 evaluations this took before were a third of the features'
+    cost). Each curve's iteration stops on its own steps.
     """
-    u = _SCAN_U
-    if samples is None:
-        samples = _evaluate(curve, u)[0]
-    proj = samples @ direction
-    x = u[[int(np.argmin(proj)), int(np.argmax(proj))]]
+    proj = np.einsum("snd,sd->sn", samples, directions)
+    x = _SCAN_U[np.stack([np.argmin(proj, axis=1), np.argmax(proj, axis=1)], axis=1)]
+    live = np.arange(len(x))  # the curves still iterating
     for _ in range(20):
-        d = _evaluate(curve, x, (1, 2)) @ direction
+        d = np.einsum("vsed,sd->vse", curves(np.repeat(which[live], 2), x[live].ravel())[1:]
+                      .reshape(2, len(live), 2, 2), directions[live])
         g, dg = d[0], d[1]
         step = np.where(dg != 0, -g / np.where(dg != 0, dg, 1.0), 0.0)
-        new = x + np.clip(step, -1e-3, 1e-3)
-        done = np.array_equal(new, x)  # a fixed point in floating point: the rest repeats it
-        x = new
-        if done or np.max(np.abs(step)) < 1e-15:
+        new = x[live] + np.clip(step, -1e-3, 1e-3)
+        # a fixed point in floating point (the rest repeats it), or converged
+        stop = np.all(new == x[live], axis=1) | (np.max(np.abs(step), axis=1) < 1e-15)
+        x[live] = new
+        live = live[~stop]
+        if not len(live):
             break
     x = np.mod(x, 1.0)
-    values = _evaluate(curve, x)[0] @ direction
-    return float(values[0]), float(values[1]), x
+    values = np.einsum("sed,sd->se", curves(np.repeat(which, 2), x.ravel())[0]
+                       .reshape(len(x), 2, 2), directions)
+    return values[:, 0], values[:, 1], x
 
 
 def _edge(section: Section, name: str, gap_intervals) -> tuple[np.ndarray, float, str] | None:
@@ -325,17 +345,28 @@ def _edge(section: Section, name: str, gap_intervals) -> tuple[np.ndarray, float
     return np.asarray(shape.center), _across(shape, tip), "ellipse"
 
 
-def _max_thickness(section: Section, gap_intervals, q=None):
+def _disc_scans(sections, samples) -> list[tuple]:
+    """The disc scan of each section, all in one (``_tangent_discs``): per section (suction-side
+    contact parameters (unwrapped), radii, centres, other contacts); ``samples``: each curve at
+    ``_SCAN_U``."""
+    out = []
+    # a few sections per scan: with more its arrays outgrow the CPU cache (the 40 sections of
+    # bench/profile_repair.py: 31 ms one by one, 19 ms in scans of 8, 39 ms in one scan)
+    for at in range(0, len(sections), _DISC_SECTIONS):
+        chunk = sections[at:at + _DISC_SECTIONS]
+        us = np.array([np.linspace(*s.part_range(SUCTION), _SCAN_CONTACTS) for s in chunk])
+        scan = _tangent_discs([s.curve for s in chunk], np.mod(us, 1.0),
+                              np.array(samples[at:at + _DISC_SECTIONS]), _SCAN_U)
+        out += zip(us, *scan, strict=True)
+    return out
+
+
+def _max_thickness(section: Section, gap_intervals, discs):
     """(diameter, centre, direction, camber line or None) or None when not determined.
 
-    ``q``: the curve at ``_SCAN_U``, when already evaluated."""
+    ``discs``: the section's disc scan (``_disc_scans``)."""
     curve = section.curve
-    uq = _SCAN_U
-    if q is None:
-        q = _evaluate(curve, uq)[0]
-    lo, hi = section.part_range(SUCTION)
-    us = np.linspace(lo, hi, _SCAN_CONTACTS)
-    radius, centres, other = _tangent_discs(curve, np.mod(us, 1.0), q, uq)
+    us, radius, centres, other = discs
     camber = centres.copy()
     if section.part_names.index(SUCTION) == 3:  # the suction side runs TE -> LE
         camber = camber[::-1]
@@ -372,30 +403,41 @@ def _max_thickness(section: Section, gap_intervals, q=None):
     return diameter, centre, direction, camber
 
 
-def _features(section: Section, gap_intervals) -> Features:
-    scan = _evaluate(section.curve, _SCAN_U)[0]  # the disc scan's samples, seeds of the extent too
-    le = _edge(section, LEADING_EDGE, gap_intervals)
-    te = _edge(section, TRAILING_EDGE, gap_intervals)
-    out = {}
-    if le is not None:
-        out.update(le_center=le[0], le_radius=le[1], le_shape=le[2])
-    if te is not None:
-        out.update(te_center=te[0], te_radius=te[1], te_shape=te[2])
-    if le is not None and te is not None and np.linalg.norm(te[0] - le[0]) > 0:
-        direction = (te[0] - le[0]) / np.linalg.norm(te[0] - le[0])
-        lo, hi, at = _extent(section.curve, direction, scan)
-        if not np.any(_in_intervals(at, gap_intervals)):
-            out.update(chord_length=hi - lo)
-        out.update(chord_direction=direction,
-                   stagger_deg=math.degrees(math.atan2(direction[1], direction[0])))
-    thickness = _max_thickness(section, gap_intervals, scan)
-    if thickness is not None:
-        out.update(max_thickness=thickness[0], max_thickness_center=thickness[1],
-                   max_thickness_direction=thickness[2], camber_line=thickness[3])
-    if not gap_intervals:
-        area, centroid = _area_centroid(section.curve)
-        out.update(area=area, centroid=centroid)
-    return Features(**out)
+def _features(sections, gap_intervals) -> list[Features]:
+    """The features of each section, those with gaps (``gap_intervals``, one list per section)
+    too; the disc scans and the extents of all together."""
+    scans = np.array([_evaluate(s.curve, _SCAN_U)[0] for s in sections])  # seeds of the extent too
+    discs = _disc_scans(sections, scans)
+    curves = _CurveStack([s.curve for s in sections], 3)
+    out = [{} for _ in sections]
+    chords = []  # (section, direction)
+    for k, (s, gaps) in enumerate(zip(sections, gap_intervals, strict=True)):
+        le = _edge(s, LEADING_EDGE, gaps)
+        te = _edge(s, TRAILING_EDGE, gaps)
+        if le is not None:
+            out[k].update(le_center=le[0], le_radius=le[1], le_shape=le[2])
+        if te is not None:
+            out[k].update(te_center=te[0], te_radius=te[1], te_shape=te[2])
+        if le is not None and te is not None and np.linalg.norm(te[0] - le[0]) > 0:
+            direction = (te[0] - le[0]) / np.linalg.norm(te[0] - le[0])
+            chords.append((k, direction))
+            out[k].update(chord_direction=direction,
+                          stagger_deg=math.degrees(math.atan2(direction[1], direction[0])))
+    if chords:
+        which = np.array([k for k, _ in chords])
+        lo, hi, at = _extents(curves, which, np.array([d for _, d in chords]), scans[which])
+        for k, length, x in zip(which, hi - lo, at, strict=True):
+            if not np.any(_in_intervals(x, gap_intervals[k])):
+                out[k].update(chord_length=length)
+    for s, gaps, disc, o in zip(sections, gap_intervals, discs, out, strict=True):
+        thickness = _max_thickness(s, gaps, disc)
+        if thickness is not None:
+            o.update(max_thickness=thickness[0], max_thickness_center=thickness[1],
+                     max_thickness_direction=thickness[2], camber_line=thickness[3])
+        if not gaps:
+            area, centroid = _area_centroid(s.curve)
+            o.update(area=area, centroid=centroid)
+    return [Features(**o) for o in out]
 
 
 def _gap_intervals(section: Section, gaps) -> list[tuple[float, float]]:
@@ -445,13 +487,38 @@ def section_features(section: Section, *, gaps=None) -> Features:
         raise InputError(f"section_features needs a Section, got {type(section).__name__}")
     intervals = _gap_intervals(section, gaps)
     if intervals:
-        return _features(section, intervals)
+        return _features([section], [intervals])[0]
+    return sections_features([section])[0]
+
+
+def sections_features(sections) -> list[Features]:
+    """``[section_features(s) for s in sections]``, the features not yet known computed
+    together (the disc scans and the chord extents of all at once: ~2/3 of the time).
+
+    Parameters
+    ----------
+    sections : sequence of Section
+        Intact sections (no gaps).
+
+    Returns
+    -------
+    list of Features
+
+    Raises
+    ------
+    InputError
+        Something other than a Section.
+    """
+    for s in sections:
+        if not isinstance(s, Section):
+            raise InputError(f"section_features needs a Section, got {type(s).__name__}")
     # An intact section's features are asked for several times (the reference of a chain, the
     # height prior's noses, sections.json): kept with the section, which is immutable.
-    cached = section._parts.get(_FEATURES_KEY)
-    if cached is None:
-        cached = section._parts[_FEATURES_KEY] = _features(section, intervals)
-    return cached
+    todo = list({id(s): s for s in sections if _FEATURES_KEY not in s._parts}.values())
+    if todo:
+        for s, f in zip(todo, _features(todo, [[]] * len(todo)), strict=True):
+            s._parts[_FEATURES_KEY] = f
+    return [s._parts[_FEATURES_KEY] for s in sections]
 
 
 #: Key of the features in a Section's cache (a tuple: never a part name).
@@ -532,8 +599,9 @@ def _point_features(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=Non
                     exponent: float = 0.5) -> Features:
     """``point_features`` with the points' camber coordinate t already known (the ordering
     computes it: ``section._order``), so the spine is not fitted a second time."""
-    return _features(*_point_section(p, gaps, t, leading_edge_near=leading_edge_near,
-                                     exponent=exponent))
+    section, intervals = _point_section(p, gaps, t, leading_edge_near=leading_edge_near,
+                                        exponent=exponent)
+    return _features([section], [intervals])[0]
 
 
 def _registrable(p: np.ndarray, gaps, t: np.ndarray) -> bool:
@@ -543,7 +611,8 @@ def _registrable(p: np.ndarray, gaps, t: np.ndarray) -> bool:
     section, intervals = _point_section(p, gaps, t)
     if all(_edge(section, name, intervals) is not None for name in (LEADING_EDGE, TRAILING_EDGE)):
         return True
-    return _max_thickness(section, intervals) is not None
+    scan = _evaluate(section.curve, _SCAN_U)[0]
+    return _max_thickness(section, intervals, _disc_scans([section], [scan])[0]) is not None
 
 
 def _point_section(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=None,

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bladerepair.features import Features, section_features
+from bladerepair.features import Features, sections_features
 from bladerepair.io.atomic import atomic_write, atomic_write_json, json_safe
 
 __all__ = ["sections_document", "summary_document", "write_sections_csv"]
@@ -65,7 +65,8 @@ def _features_3d(features: Features, frame, height: float) -> dict:
 def sections_document(result) -> dict:
     """The ``sections.json`` document (contract section 2)."""
     sections = []
-    for rep in result.sections:
+    features = sections_features([rep.section for rep in result.sections])  # disc scans at once
+    for rep, feat in zip(result.sections, features, strict=True):
         splines = [rep.section.part(name) for name in rep.section.part_names]
         # every part's control points into 3D at once
         ends = np.cumsum([len(spline.c) for spline in splines])[:-1]
@@ -78,7 +79,7 @@ def sections_document(result) -> dict:
             "status": rep.status,
             "height": rep.height,
             "parts": parts,
-            "features": _features_3d(section_features(rep.section), result.frame, rep.height),
+            "features": _features_3d(feat, result.frame, rep.height),
         })
     return json_safe({"units": "mm", "sections": sections})
 
