@@ -47,9 +47,11 @@ _STAGES = [
     (repair, "find_gaps", "order"),
     (repair, "fit_section", "fit"),
     (repair, "_fit_ordered", "fit"),
+    (repair, "_fit_ordered_sections", "fit"),
     (repair, "point_features", "features"),
     (repair, "_point_features", "features"),
     (repair, "section_features", "features"),
+    (repair, "sections_features", "features"),
     (repair, "register", "register"),
     (repair, "crowded_knots", "deform"),
     (repair, "deform", "deform"),
@@ -94,9 +96,9 @@ class StageClock:
         for module, name, stage in _STAGES:
             if hasattr(module, name):  # the driver's internals change as it is tuned
                 self.wrap(module, name, stage)
-        # section_features is also called from the features of sections.json (io.sections)
+        # sections_features is also called for the features of sections.json (io.sections)
         import bladerepair.io.sections as sections_io
-        self.wrap(sections_io, "section_features", "features")
+        self.wrap(sections_io, "sections_features", "features")
         return self
 
     def uninstall(self):

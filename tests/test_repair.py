@@ -183,3 +183,42 @@ def test_leading_edges_are_consistent_along_the_span(repaired):
         nose_a, nose_b = a.curve(0.0), b.curve(0.0)
         tail_a = a.curve(0.5 * (a.joins[1] + a.joins[2]))
         assert np.linalg.norm(nose_b - nose_a) < np.linalg.norm(nose_b - tail_a)
+
+
+def test_sections_fitted_together_are_those_fitted_alone(damaged, monkeypatch):
+    # the repair fits a blade's sections in one batch (section._fit_ordered_sections): the same
+    # Sections as one by one; a section whose fit fails (too few points, a NumPy error) has its
+    # exception in its place and the others are fitted
+    from bladerepair import section as section_module
+    from bladerepair.errors import BladeRepairError
+    from bladerepair.section import _fit_ordered, _fit_ordered_sections, _order
+
+    files, _, _ = damaged
+    m = read_measurements(files.measurement_path)
+    points, camber = [], []
+    for uv in (m.frame.to_plane(p)[0] for p in m.points):
+        order, _, t = _order(uv)
+        points.append(uv[order])
+        camber.append(t)
+    points[2], camber[2] = points[2][:5], camber[2][:5]  # too few points: an InputError
+    heights = [float(h) for h in m.heights]
+    batched = _fit_ordered_sections(points, camber, heights)
+    split_at = section_module._split_at
+
+    def singular_at_4(p, *args, **kwargs):
+        if p.shape == points[4].shape and np.array_equal(p, points[4]):
+            raise np.linalg.LinAlgError("singular matrix")
+        return split_at(p, *args, **kwargs)
+
+    monkeypatch.setattr(section_module, "_split_at", singular_at_4)
+    failing = _fit_ordered_sections(points, camber, heights)
+    assert isinstance(batched[2], BladeRepairError) and isinstance(failing[2], BladeRepairError)
+    assert isinstance(failing[4], np.linalg.LinAlgError) and not isinstance(batched[4], Exception)
+    monkeypatch.undo()
+    for k, (p, t, h) in enumerate(zip(points, camber, heights, strict=True)):
+        if k == 2:
+            continue
+        alone = _fit_ordered(p, t, height=h)
+        for fit in (batched[k],) if k == 4 else (batched[k], failing[k]):
+            assert np.array_equal(fit.curve.c, alone.curve.c)
+            assert np.array_equal(fit.joins, alone.joins) and fit.part_names == alone.part_names

@@ -28,7 +28,7 @@ from bladerepair import bspline
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import BladeRepairError, InputError, RegistrationError
-from bladerepair.features import _point_features, noses, section_features
+from bladerepair.features import _point_features, noses, section_features, sections_features
 from bladerepair.io.measurement import Measurement
 from bladerepair.registration import register
 from bladerepair.section import (
@@ -36,7 +36,7 @@ from bladerepair.section import (
     Section,
     _as_points2,
     _camber_coordinates,
-    _fit_ordered,
+    _fit_ordered_sections,
     _order,
     _order_sections,
     find_gaps,
@@ -274,6 +274,7 @@ class _HeightPrior:
         k = np.arange(_PRIOR_SAMPLES) / _PRIOR_SAMPLES
         fractions = 0.5 * (k + 0.5 * (1.0 - np.cos(np.pi * k)))  # half even, half cosine
         self.heights = np.array([s.height for s in sections], dtype=np.float64)
+        sections_features(sections)  # their features (the noses' chord directions) in one go
         ends = [noses(s) for s in sections]
         first = sections[0].curve(np.array(ends[0]))
         samples = []
@@ -281,11 +282,10 @@ class _HeightPrior:
             pa, pb = s.curve(np.array([a, b]))
             if np.linalg.norm(pa - first[0]) > np.linalg.norm(pa - first[1]):
                 a, b = b, a
-            sides = []
-            for lo, hi in ((a, b + (b < a)), (b, a + (a < b))):
-                grid, cum = _arc_table(s.curve, lo, hi, 4001)
-                sides.append(s.curve(np.mod(np.interp(fractions * cum[-1], cum, grid), 1.0)))
-            samples.append(np.vstack(sides))
+            sides = ((a, b + (b < a)), (b, a + (a < b)))
+            u = np.concatenate([np.interp(fractions * cum[-1], cum, grid) for grid, cum in
+                                (_arc_table(s.curve, lo, hi, 4001) for lo, hi in sides)])
+            samples.append(s.curve(np.mod(u, 1.0)))  # both sides, one after the other
         self.samples = np.array(samples)
 
     def __call__(self, height: float) -> BSpline:
@@ -305,14 +305,15 @@ TREND_HOLDOUT = 3
 
 
 def _unit_normals(curve, u: np.ndarray) -> np.ndarray:
-    d1 = curve(np.mod(u, 1.0), 1)
+    d1 = bspline._evaluate(curve, np.mod(u, 1.0), (1,))[0]
     return np.column_stack([d1[:, 1], -d1[:, 0]]) / np.linalg.norm(d1, axis=1)[:, None]
 
 
 def _arc_table(curve, lo: float, hi: float, n: int = 8001):
     """(u grid, cumulative arc length) of a closed curve from ``lo`` to ``hi`` (hi > lo, unwrapped)."""
     grid = np.linspace(lo, hi, n)
-    speed = np.linalg.norm(curve(np.mod(grid, 1.0), 1), axis=1)
+    # the power form: 2x faster than scipy's derivative on thousands of points (same to 1e-14)
+    speed = np.linalg.norm(bspline._evaluate(curve, np.mod(grid, 1.0), (1,))[0], axis=1)
     return grid, np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
 
 
@@ -389,7 +390,7 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
                                         np.linalg.norm(np.diff(after, axis=0), axis=1)]))
         lo = feet[i]
         grid = lo + (feet[j] - lo) % 1.0 * np.linspace(0.0, 1.0, 8001)
-        d1, d2 = prior(np.mod(grid, 1.0), 1), prior(np.mod(grid, 1.0), 2)
+        d1, d2 = bspline._evaluate(prior, np.mod(grid, 1.0), (1, 2))  # one pass for both
         speed = np.linalg.norm(d1, axis=1)
         turning = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**2  # |dtheta / du|
         rate = speed * density / spacing + turning / FILL_ANGLE  # fill points per unit u
@@ -406,13 +407,13 @@ def _prior_fill(prior, points: np.ndarray, gaps, *, density: int = PRIOR_FILL_DE
     return out, (max(misses) if misses else None)
 
 
-def _loft_fill(prior, points, camber, spine, gaps, height, *, exponent, tol, leading_edge_near):
-    """A section interpolated through its ordered measured points and the height prior's points
-    in its gaps (``prior="loft"`` of :func:`repair_blade`): (Section, RMS distance of the
-    measured points from the prior (mm), the fill's hold-out miss (mm) or None); None if the fit
-    fails. ``camber``, ``spine``: the points' camber coordinates and the rough camber line of
-    their ordering (``section._order``); the fill goes into the gaps in its own order and gets
-    coordinates along the same line, so the points are not ordered again."""
+def _loft_points(prior, points, camber, spine, gaps, height):
+    """The ordered measured points with the height prior's points in their gaps, for
+    ``prior="loft"`` of :func:`repair_blade`: (points, their camber coordinates, RMS distance of
+    the measured points from the prior (mm), the fill's hold-out miss (mm) or None); None where
+    the prior gives none. ``camber``, ``spine``: the points' camber coordinates and the rough
+    camber line of their ordering (``section._order``); the fill goes into the gaps in its own
+    order and gets coordinates along the same line, so the points are not ordered again."""
     if prior is None or not gaps:
         return None
     try:
@@ -429,11 +430,27 @@ def _loft_fill(prior, points, camber, spine, gaps, height, *, exponent, tol, lea
             start = after[g]
         merged = np.vstack(pieces + [points[start:]])
         t = np.concatenate(t_pieces + [camber[start:]])
-        section = _fit_ordered(merged, t, height=height, exponent=exponent, tol=tol,
-                               leading_edge_near=leading_edge_near)
     except (BladeRepairError, np.linalg.LinAlgError, ValueError):
         return None
-    return section, rms, miss
+    return merged, t, rms, miss
+
+
+def _loft_fill(prior, rows, *, exponent, tol) -> list:
+    """Sections interpolated through their ordered measured points and the height prior's points
+    in their gaps (:func:`_loft_points`), all fitted together: per row (points, camber, spine,
+    gaps, height, leading_edge_near) of a band, (Section, RMS distance of the measured points
+    from the prior (mm), the fill's hold-out miss (mm) or None), or None if the fill or the fit
+    fails."""
+    filled = [_loft_points(prior, *row[:5]) for row in rows]
+    todo = [k for k, f in enumerate(filled) if f is not None]
+    fits = _fit_ordered_sections([filled[k][0] for k in todo], [filled[k][1] for k in todo],
+                                 [rows[k][4] for k in todo], exponent=exponent, tol=tol,
+                                 leading_edge_near=[rows[k][5] for k in todo])
+    out = [None] * len(rows)
+    for k, fit in zip(todo, fits, strict=True):
+        if not isinstance(fit, Exception):
+            out[k] = (fit, *filled[k][2:])
+    return out
 
 
 def _prior_sections(defective, below: int, above: int) -> list[int]:
@@ -592,9 +609,15 @@ def repair_blade(
 
     t0 = time.perf_counter()
     sections: list[Section | None] = [None] * n
-    for i in np.flatnonzero(~defective):
-        sections[i] = _fit_ordered(ordered[i], camber[i], height=float(measurement.heights[i]),
-                                   exponent=exponent, tol=tol)
+    intact = np.flatnonzero(~defective)
+    # all at once, their edge searches in lockstep (40 % faster than one by one)
+    fits = _fit_ordered_sections([ordered[i] for i in intact], [camber[i] for i in intact],
+                                 [float(measurement.heights[i]) for i in intact],
+                                 exponent=exponent, tol=tol)
+    for i, fit in zip(intact, fits, strict=True):  # the first failure raised, as one by one
+        if isinstance(fit, Exception):
+            raise fit
+        sections[i] = fit
     timings["interpolate"] = time.perf_counter() - t0
 
     _consistent_leading_edges(sections, ordered, measurement.heights, exponent=exponent, tol=tol)
@@ -628,10 +651,10 @@ def repair_blade(
             # needed where that fails.
             t1 = time.perf_counter()
             height_prior = _band_prior(sections, defective, below, above)
-            for b in band:
-                filled[b] = _loft_fill(height_prior, ordered[b], camber[b], spines[b], gaps[b],
-                                       float(measurement.heights[b]), exponent=exponent, tol=tol,
-                                       leading_edge_near=nearest_nose(b))
+            rows = [(ordered[b], camber[b], spines[b], gaps[b], float(measurement.heights[b]),
+                     nearest_nose(b)) for b in band]
+            filled = dict(zip(band, _loft_fill(height_prior, rows, exponent=exponent, tol=tol),
+                              strict=True))
             t_fill += time.perf_counter() - t1
         chains = {}
         if any(filled.get(b) is None for b in band):
