@@ -146,6 +146,16 @@ def test_json_lists_holding_no_dict_are_on_one_line(tmp_path):
     assert '  "deep": [\n    [\n      {\n' in text and '  "parts": [\n    {\n' in text
 
 
+def test_json_list_with_a_dict_after_other_values_is_indented(tmp_path):
+    # only a list of dicts is known at its first element; a dict further on still indents it
+    doc = {"mixed": [1, "{", {"y": [2, 3]}], "after": [[4], {"z": None}]}
+    target = tmp_path / "doc.json"
+    atomic_write_json(target, doc)
+    assert target.read_text() == (
+        '{\n  "mixed": [\n    1,\n    "{",\n    {\n      "y": [2, 3]\n    }\n  ],\n'
+        '  "after": [\n    [4],\n    {\n      "z": null\n    }\n  ]\n}\n')
+
+
 def test_json_safe_then_json(tmp_path):
     obj = {
         "points": np.array([[1.0, np.nan], [np.inf, -2.5]]),

@@ -255,9 +255,9 @@ def _dumps_indented(obj: Any, step: str, at: str) -> str:
                  for k, v in obj.items())
         return "{\n" + ",\n".join(items) + f"\n{at}}}"
     if isinstance(obj, (list, tuple)) and obj:
-        if not any(isinstance(v, dict) for v in obj):
-            # the one-line text unless a dict is nested deeper; a text without "{" holds none,
-            # which spares a call per number of the long lists of floats
+        if not isinstance(obj[0], dict):  # a list of dicts (the usual one) is not tried
+            # the one-line text unless a dict is nested in it; a text without "{" holds none,
+            # which spares a Python step per number of the long lists of floats
             text = _LEAF(obj)
             if "{" not in text or not any(_holds_dict(v) for v in obj):
                 return text
