@@ -848,3 +848,16 @@ def test_batched_ordering_is_the_per_section_ordering():
     again = section_module._order_sections(sections)
     assert all(a is b for a, b in zip(got, again, strict=True) if not isinstance(a, Exception))
     assert section_module._order(np.asarray(sections[0], float)) is got[0]
+
+
+def test_row_interpolation_is_np_interp_bit_for_bit():
+    """``_interp_rows`` (the batched midline's np.interp) gives np.interp's very values: between
+    nodes, at nodes, before the first and past the last."""
+    rng = np.random.default_rng(7)
+    xp = np.cumsum(rng.uniform(0.01, 2.0, (5, 40)), axis=1)
+    fp = rng.normal(size=(5, 40, 2))
+    x = np.concatenate([rng.uniform(-1, xp[:, -1:].max() + 1, (5, 30)), xp[:, ::7], xp[:, -1:]], axis=1)
+    got = section_module._interp_rows(x, xp, fp)
+    for s in range(5):
+        for e in range(2):
+            assert np.array_equal(got[s, :, e], np.interp(x[s], xp[s], fp[s, :, e]))

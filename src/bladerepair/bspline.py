@@ -286,30 +286,36 @@ def _fold_cyclic(m: int, reach: int, shift: int, k: int):
     return _CYCLIC_CACHE[key]
 
 
-def _clamped_piece(spline: BSpline, knots: np.ndarray) -> np.ndarray:
-    """Control points of a curve's piece in the clamped knot vector ``knots`` (k + 1 equal end
-    knots, the interior ones knots of the curve, all inside its domain or, for a closed curve,
-    running over its end): blossoming, d_i = the blossom of the piece's polynomial on a span
-    within [knots[i], knots[i + k + 1]] at knots[i + 1 .. i + k].
+def _clamped_pieces(spline: BSpline, knot_vectors) -> list[np.ndarray]:
+    """Control points of a curve's pieces, one per clamped knot vector of ``knot_vectors`` (k + 1
+    equal end knots, the interior ones knots of the curve, all inside its domain or, for a closed
+    curve, running over its end): blossoming, d_i = the blossom of the piece's polynomial on a
+    span within [knots[i], knots[i + k + 1]] at knots[i + 1 .. i + k].
 
     The blossom of sum_m a_m h^m at (h_1..h_k) is sum_m a_m e_m(h) / C(k, m), e_m the elementary
     symmetric polynomials; the curve's power form (``_power_form``) is in the normalised span
-    variable, so h_l = (x_l - span start) / span width.
+    variable, so h_l = (x_l - span start) / span width. The control points of all the pieces are
+    computed side by side (a section's four parts in one pass).
     """
     kd, p = _power_form(spline)
     k = kd.k
-    n = len(knots) - k - 1
-    j = np.minimum(np.maximum(np.arange(n) + (k + 1) // 2, k), n - 1)  # a non-empty span
-    x0, w = knots[j], knots[j + 1] - knots[j]
-    args = knots[np.arange(1, k + 1)[:, None] + np.arange(n)]  # (k, n): knots[i + 1 .. i + k]
-    h = (args - x0) / w
-    e = np.zeros((k + 1, n))
+    lengths = np.array([len(t) for t in knot_vectors])
+    sizes = lengths - k - 1
+    flat = np.concatenate(knot_vectors)
+    # per control point i of a piece: its knot vector's start in flat and the piece's size
+    first = np.repeat(np.cumsum(lengths) - lengths, sizes)
+    n = np.repeat(sizes, sizes)
+    i = np.arange(len(n)) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    j = first + np.minimum(np.maximum(i + (k + 1) // 2, k), n - 1)  # a non-empty span
+    x0, w = flat[j], flat[j + 1] - flat[j]
+    h = (flat[first + i + np.arange(1, k + 1)[:, None]] - x0) / w  # (k, n): knots[i + 1 .. i + k]
+    e = np.zeros((k + 1, len(n)))
     e[0] = 1.0
     for col in range(k):
         e[1:] += h[col] * e[:-1]
     e /= _BINOMIAL[k, : k + 1, None]
     span = kd.locate(x0 + 0.5 * w)[0]  # the curve's span there (wrapped for a closed curve)
-    return np.einsum("mn,nmd->nd", e, np.take(p, span, axis=0))
+    return np.split(np.einsum("mn,nmd->nd", e, np.take(p, span, axis=0)), np.cumsum(sizes)[:-1])
 
 
 #: _BINOMIAL[k, m] = C(k, m).

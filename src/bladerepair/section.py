@@ -21,7 +21,7 @@ from bladerepair._arrays import as_points2 as _as_points2
 from bladerepair._arrays import frozen as _frozen
 from bladerepair.bspline import (
     Projection,
-    _clamped_piece,
+    _clamped_pieces,
     arc_length,
     interpolate_closed,
     parameterize,
@@ -340,15 +340,24 @@ def _geodesic_fraction(p: np.ndarray, a: int, b: int) -> np.ndarray:
     return g[0] / (g[0] + g[1])
 
 
-def _cubic_through(s: np.ndarray, values: np.ndarray, ends: tuple[int, int]) -> np.ndarray:
-    """The spine: a least-squares cubic in s in [0, 1] that (nearly) passes through the two ends.
+def _cubics_through(s: np.ndarray, values: np.ndarray, ends: np.ndarray,
+                    counts: np.ndarray) -> np.ndarray:
+    """Spines (S, _SPINE_NODES, 2): per row r, the least-squares cubic in s in [0, 1] through
+    the first ``counts[r]`` of ``values`` (S, K, 2) that (nearly) passes through the two
+    ``ends[r]`` (weight 100).
 
-    A cubic cannot wiggle: both sides stay monotone along it, which is all the bitonic tour needs.
+    A cubic cannot wiggle: both sides stay monotone along it, which is all the bitonic tour
+    needs. The fits are ``np.linalg.lstsq``'s one row at a time: a stacked solve would see the
+    padding, and a section's last bits would change with the stack it is in.
     """
-    w = np.ones(len(s))
-    w[list(ends)] = 100.0
-    design = np.vander(s, 4)
-    coef = np.linalg.lstsq(design * w[:, None], values * w[:, None], rcond=None)[0]
+    rows = np.arange(len(s))
+    w = np.ones(s.shape)
+    w[rows, ends[:, 0]] = 100.0
+    w[rows, ends[:, 1]] = 100.0
+    design = np.vander(s.ravel(), 4).reshape(s.shape + (4,)) * w[..., None]
+    rhs = values * w[..., None]
+    coef = np.stack([np.linalg.lstsq(a[:c], b[:c], rcond=None)[0]
+                     for a, b, c in zip(design, rhs, counts, strict=True)])
     return _SPINE_BASIS @ coef
 
 
@@ -402,28 +411,59 @@ def _camber_coordinates(p: np.ndarray, spine: np.ndarray,
     return t, d, cum[..., -1]
 
 
-def _slab_midpoints(spine: np.ndarray, polyline, camber, n_slabs: int) -> np.ndarray:
-    """Points of the midline: in slabs across the spine, the middle of the extreme offsets.
+def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(x[s], xp[s], fp[s, :, e])`` of every row s and column e at once, by
+    np.interp's own arithmetic (so bit for bit): x (S, C), xp (S, K) strictly increasing,
+    fp (S, K, d); returns (S, C, d)."""
+    k = xp.shape[1]
+    j = np.sum(xp[:, None, :] <= x[..., None], axis=-1) - 1  # the last node at or left of x
+    lo = np.clip(j, 0, k - 2)
+    x0 = np.take_along_axis(xp, lo, axis=1)
+    f0 = np.take_along_axis(fp, lo[..., None], axis=1)
+    slope = ((np.take_along_axis(fp, lo[..., None] + 1, axis=1) - f0)
+             / (np.take_along_axis(xp, lo + 1, axis=1) - x0)[..., None])
+    # np.interp takes a node's value at the node, before the first and past the last
+    at_node = np.take_along_axis(fp, np.clip(j, 0, k - 1)[..., None], axis=1)
+    return np.where(((j < 0) | (j == k - 1) | (x == x0))[..., None], at_node,
+                    slope * (x - x0)[..., None] + f0)
 
-    ``polyline`` is ``_polyline(spine)``, ``camber`` the points' ``_camber_coordinates``. The
-    middle of the extremes does not depend on how many points each side has. A slab whose
-    offsets form one cluster (a gap has removed the other side there) gives no point.
+
+def _slab_midpoints(spine: np.ndarray, polyline, camber, valid: np.ndarray,
+                    n_slabs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points of the midlines of S sections: in slabs across each spine, the middle of the
+    extreme offsets.
+
+    ``spine`` (S, K, 2) are the spines and ``polyline`` their ``_polyline``, ``camber`` the
+    ``_camber_coordinates`` of the points padded to (S, N) (``valid`` their mask), ``n_slabs``
+    (S,) each section's number of slabs. Returns (points (S, max n_slabs, 2), ok (S, max
+    n_slabs)): slab j of section s gives a point where ``ok[s, j]``. The middle of the extremes
+    does not depend on how many points each side has. A slab whose offsets form one cluster (a
+    gap has removed the other side there) gives no point, nor do the two end slabs (they cut
+    the edges obliquely; the ends are fixed anyway).
     """
     seg, _, cum = polyline
     t, d, total = camber
-    inside = (t > 0) & (t < total)
-    edges = np.linspace(0.0, total, n_slabs + 1)
-    slab = np.clip(np.searchsorted(edges, t[inside], side="right") - 1, 0, n_slabs - 1)
-    ds = d[inside]
+    n_sec, width = len(t), int(n_slabs.max())
+    sections = np.arange(n_sec)
+    # each section's np.linspace(0, total, n_slabs + 1) (the same products), +inf past its end
+    j = np.arange(width + 1)
+    edges = np.where(j <= n_slabs[:, None], j * (total / n_slabs)[:, None], np.inf)
+    edges[sections, n_slabs] = total
+    sec, point = np.nonzero(valid & (t > 0) & (t < total[:, None]))
+    ds = d[sec, point]
+    # searchsorted(edges, t, "right") - 1 in the section's slabs, numbered on across sections
+    slab = (np.clip(np.sum(edges[sec] <= t[sec, point][:, None], axis=1) - 1, 0, n_slabs[sec] - 1)
+            + sec * width)
+    n_all = n_sec * width
     # per slab, from the offsets sorted by (slab, offset): the extremes are each run's ends and
     # the widest gap between two offsets the largest step inside a run
-    count = np.bincount(slab, minlength=n_slabs)
+    count = np.bincount(slab, minlength=n_all)
     order = np.lexsort((ds, slab))
     so, do = slab[order], ds[order]
-    dmax = np.full(n_slabs, -np.inf)
-    dmin = np.full(n_slabs, np.inf)
+    dmax = np.full(n_all, -np.inf)
+    dmin = np.full(n_all, np.inf)
     same = so[1:] == so[:-1]
-    widest = np.zeros(n_slabs)
+    widest = np.zeros(n_all)
     if len(so):
         first = np.flatnonzero(np.concatenate([[True], ~same]))
         dmin[so[first]] = do[first]
@@ -432,37 +472,68 @@ def _slab_midpoints(spine: np.ndarray, polyline, camber, n_slabs: int) -> np.nda
             step = np.where(same, np.diff(do), 0.0)  # 0 between runs: offsets' gaps are >= 0
             starts = first[first < len(step)]  # the runs of step (of so[:-1])
             widest[so[starts]] = np.maximum.reduceat(step, starts)
+    count, dmin, dmax, widest = (a.reshape(n_sec, width) for a in (count, dmin, dmax, widest))
     ok = count >= 2
-    ok[[0, -1]] = False  # the nose slabs cut the edges obliquely; the ends are fixed anyway
+    ok[:, 0] = False
+    ok[sections, n_slabs - 1] = False
     ok &= (count < 3) | (widest >= 0.5 * np.where(ok, dmax - dmin, 0.0))
-    centre = (edges[:-1] + edges[1:])[ok] / 2
-    base = np.column_stack([np.interp(centre, cum, spine[:, 0]), np.interp(centre, cum, spine[:, 1])])
-    mids = (cum[:-1] + cum[1:]) / 2
-    tan = np.column_stack([np.interp(centre, mids, seg[:, 0]), np.interp(centre, mids, seg[:, 1])])
-    tan /= np.linalg.norm(tan, axis=1)[:, None]
-    normal = np.column_stack([-tan[:, 1], tan[:, 0]])
-    return base + ((dmax[ok] + dmin[ok]) / 2)[:, None] * normal
+    centre = np.where(ok, (edges[:, :-1] + edges[:, 1:]) / 2, 0.0)
+    base = _interp_rows(centre, cum, spine)
+    tan = _interp_rows(centre, (cum[:, :-1] + cum[:, 1:]) / 2, seg)
+    tan /= np.linalg.norm(tan, axis=-1)[..., None]
+    normal = np.stack([-tan[..., 1], tan[..., 0]], axis=-1)
+    middle = np.zeros(ok.shape)
+    middle[ok] = (dmax[ok] + dmin[ok]) / 2
+    return base + middle[..., None] * normal, ok
 
 
 def _spine(p: np.ndarray) -> np.ndarray:
     """A rough camber line from one end of the section to the other, (_SPINE_NODES, 2)."""
     ends = _farthest_pair(p)
-    spine = _cubic_through(_geodesic_fraction(p, *ends), p, ends)
+    return _spines(p[None], np.array([len(p)]), np.array([ends]),
+                   [_geodesic_fraction(p, *ends)])[0]
+
+
+def _spines(pad: np.ndarray, sizes: np.ndarray, ends: np.ndarray, fractions: list) -> np.ndarray:
+    """The rough camber lines (S, _SPINE_NODES, 2) of S sections: points padded to (S, M, 2)
+    (``_padded``), their sizes, ``_farthest_pair`` ends (S, 2) and ``_geodesic_fraction``s.
+
+    The cubic in the fractions, refined twice by its midline (``order_points``, Notes 1-2). Every
+    step treats each section alone (elementwise operations, reductions within a section, one
+    fit a section), so a section's spine does not depend on the stack it is in.
+    """
+    tau = np.zeros(pad.shape[:2])
+    tau[np.arange(pad.shape[1]) < sizes[:, None]] = np.concatenate(fractions)
+    spines = _cubics_through(tau, pad, ends, sizes)
     for _ in range(2):
-        polyline = _polyline(spine)
-        spine = _midline_spine(p, ends, spine, polyline, _camber_coordinates(p, spine, polyline))
-    return spine
+        polyline = _polyline(spines)
+        spines = _midline_spines(pad, sizes, ends, spines, polyline,
+                                 _camber_coordinates(pad, spines, polyline))
+    return spines
 
 
-def _midline_spine(p: np.ndarray, ends: tuple[int, int], spine: np.ndarray, polyline,
-                   camber) -> np.ndarray:
-    """The next spine: the cubic through the end points and the slab midpoints of ``spine``
-    (``polyline`` and ``camber``: its ``_polyline`` and the points' ``_camber_coordinates``)."""
-    n_slabs = int(np.clip(len(p) // 5, 6, 30))
-    nodes = np.vstack([p[ends[0]], _slab_midpoints(spine, polyline, camber, n_slabs), p[ends[1]]])
-    step = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(step)])
-    return _cubic_through(s / s[-1], nodes, (0, len(nodes) - 1))
+def _midline_spines(pad: np.ndarray, sizes: np.ndarray, ends: np.ndarray, spines: np.ndarray,
+                    polyline, camber) -> np.ndarray:
+    """The next spines: per section, the cubic through its end points and the slab midpoints
+    of its spine (``polyline`` and ``camber``: the spines' ``_polyline`` and the padded points'
+    ``_camber_coordinates``)."""
+    n_sec = len(pad)
+    rows = np.arange(n_sec)
+    valid = np.arange(pad.shape[1]) < sizes[:, None]
+    mids, ok = _slab_midpoints(spines, polyline, camber, valid, np.clip(sizes // 5, 6, 30))
+    # the nodes, first in each row: end a, the midpoints in slab order, end b
+    inner = ok.sum(axis=1)
+    nodes = np.zeros((n_sec, mids.shape[1] + 2, 2))
+    nodes[:, 0] = pad[rows, ends[:, 0]]
+    nodes[:, 1:-1] = np.take_along_axis(mids, np.argsort(~ok, axis=1, kind="stable")[..., None],
+                                        axis=1)
+    nodes[rows, inner + 1] = pad[rows, ends[:, 1]]
+    last = inner + 1
+    step = np.linalg.norm(np.diff(nodes, axis=1), axis=-1)
+    step[np.arange(step.shape[1]) >= last[:, None]] = 0.0  # past end b
+    s = np.concatenate([np.zeros((n_sec, 1)), np.cumsum(step, axis=1)], axis=1)
+    return _cubics_through(s / s[rows, last][:, None], nodes,
+                           np.stack([np.zeros_like(last), last], axis=1), last + 1)
 
 
 def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -545,12 +616,41 @@ def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
     return [(int(x), int(y)) for x, y in zip(i[cross], j[cross], strict=True)]
 
 
-def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple:
+def _crosses(ordered: np.ndarray, sizes: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """(S,) bool: whether ``_crossings`` finds a crossing in each of S padded ordered polygons
+    (S, M, 2), the steps where ``gap`` (S, M) left out.
+
+    The candidates are ``_crossings``'s: the pairs of edges whose midpoints are no farther apart
+    than the longest edge (two edges that cross are closer), all pairs of a section tested at
+    once; polygons of more than ``_BATCH_MAX_POINTS`` points go to ``_crossings`` itself, whose
+    KD-tree keeps the pairs few.
+    """
+    n_sec, width = gap.shape
+    if width > _BATCH_MAX_POINTS:
+        return np.array([bool(_crossings(o[:m], skip=np.flatnonzero(g[:m])))
+                         for o, g, m in zip(ordered, gap, sizes, strict=True)])
+    keep = (np.arange(width) < sizes[:, None]) & ~gap
+    q = ordered[np.arange(n_sec)[:, None], np.mod(np.arange(width) + 1, sizes[:, None])]
+    mid = (ordered + q) / 2
+    reach = np.where(keep, np.linalg.norm(q - ordered, axis=-1), 0.0).max(axis=1) * (1 + 1e-9)
+    i, j = np.triu_indices(width, 2)
+    sec, pair = np.nonzero(keep[:, i] & keep[:, j]
+                           & (np.linalg.norm(mid[:, i] - mid[:, j], axis=-1) <= reach[:, None]))
+    i, _, cross = _crossing_pairs(ordered.reshape(-1, 2), q.reshape(-1, 2), sec * width + i[pair],
+                                  sec * width + j[pair], sizes[sec])
+    crossed = np.zeros(n_sec, bool)
+    crossed[i[cross] // width] = True
+    return crossed & (keep.sum(axis=1) >= 3)  # _crossings's fewest edges
+
+
+def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray,
+                    size=None) -> tuple:
     """The non-adjacent pairs among the closed polygon's edge pairs (p[i] -> q[i], p[j] -> q[j])
     and whether each crosses properly (symmetric in i and j): the test of :func:`_crossings`
-    and of ``checks.curve_crossing``."""
+    and of ``checks.curve_crossing``. ``size``: the polygon's number of edges (default len(p)),
+    or one per pair when p and q stack several polygons (i, j indices into the stack)."""
     apart = np.abs(i - j)
-    keep = (apart > 1) & (apart < len(p) - 1)
+    keep = (apart > 1) & (apart < (len(p) if size is None else size) - 1)
     i, j = i[keep], j[keep]
 
     def orient(a, b, c):
@@ -593,35 +693,64 @@ def _remember(p: np.ndarray, result: tuple) -> tuple:
 
 
 def _order_points(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_order` without the cache."""
+    """:func:`_order` without the cache: the steps of ``_order_sections``'s batches, on a batch
+    of one (the kNN graph by a KD-tree, which also takes ties and clusters)."""
     m = len(p)
     if m < 4:
         raise InputError(f"a closed section needs at least 4 points, got {m}")
-    spine = _spine(p)
-    t, d, _ = _camber_coordinates(p, spine)
-    by_t = np.argsort(t, kind="stable")
-    return _checked_tour(p, by_t[_bitonic_tour(t[by_t], d[by_t])], spine, t)
+    ends = _farthest_pair(p)
+    return _raised(_tours(p[None], np.array([m]), np.array([ends]),
+                          [_geodesic_fraction(p, *ends)])[0])
 
 
-def _checked_tour(p: np.ndarray, index: np.ndarray, spine: np.ndarray,
-                  t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``_order``'s result from the bitonic tour ``index`` of p: turned counter-clockwise,
-    swapped neighbours put back, FitError if the polygon crosses itself away from its gaps."""
-    m = len(p)
-    if _signed_area(p[index]) < 0:
-        index = np.roll(index[::-1], 1)  # keep the first point first
-    index = index[_untangled(p[index])]
-    ordered = p[index]
-    crossings = _crossings(ordered, skip=[i for i, _ in find_gaps(ordered)])
-    if crossings:
-        i, j = crossings[0]
-        raise FitError(
+def _tours(pad: np.ndarray, sizes: np.ndarray, ends: np.ndarray, fractions: list) -> list:
+    """``_order_points`` of S sections from their ends and geodesic fractions (as ``_spines``
+    takes them): per section its result, or the FitError it raises."""
+    valid = np.arange(pad.shape[1]) < sizes[:, None]
+    spines = _spines(pad, sizes, ends, fractions)
+    t, d, _ = _camber_coordinates(pad, spines)
+    by_t = np.argsort(np.where(valid, t, np.inf), axis=1, kind="stable")
+    if len(pad) == 1:  # the scalar programme: a third of the stacked one's time on one row
+        tours = _bitonic_tour(t[0, by_t[0]], d[0, by_t[0]])[None]
+    else:
+        tours = _bitonic_tours(np.where(valid, np.take_along_axis(t, by_t, axis=1), 0.0),
+                               np.where(valid, np.take_along_axis(d, by_t, axis=1), 0.0), sizes)
+    return _checked_tours(pad, sizes, np.take_along_axis(by_t, tours, axis=1), spines, t)
+
+
+def _checked_tours(pad: np.ndarray, sizes: np.ndarray, index: np.ndarray, spines: np.ndarray,
+                   t: np.ndarray) -> list:
+    """``_order``'s results from the bitonic tours ``index`` (S, M) of padded sections: each
+    turned counter-clockwise, swapped neighbours put back; in its place, a FitError for a
+    polygon that crosses itself away from its gaps."""
+    n_sec, width = index.shape
+    rows = np.arange(n_sec)[:, None]
+    pos = np.arange(width)
+    ordered = pad[rows, index]
+    q = ordered[rows, np.mod(pos + 1, sizes[:, None])]
+    area = np.where(pos < sizes[:, None], ordered[..., 0] * q[..., 1] - q[..., 0] * ordered[..., 1],
+                    0.0).sum(axis=1)  # twice the signed area
+    # a clockwise tour reversed, its first point kept first
+    index = np.where((area < 0)[:, None], index[rows, np.mod(-pos, sizes[:, None])], index)
+    index = _untangle(pad, index, sizes)
+    ordered = pad[rows, index]
+    gap = _gap_mask(ordered, sizes)
+    crossed = _crosses(ordered, sizes, gap)
+    out = []
+    for s, m in enumerate(sizes.tolist()):
+        if not crossed[s]:
+            out.append((index[s, :m].copy(), spines[s].copy(), t[s, index[s, :m]]))
+            continue
+        o = ordered[s, :m]
+        i, j = _crossings(o, skip=np.flatnonzero(gap[s, :m]))[0]
+        out.append(FitError(
             f"cannot order the section's {m} points: the ordered polygon crosses itself "
             f"(edge {i}-{(i + 1) % m} crosses edge {j}-{(j + 1) % m} near "
-            f"({ordered[i, 0]:.4g}, {ordered[i, 1]:.4g})); the section is too sparsely sampled "
+            f"({o[i, 0]:.4g}, {o[i, 1]:.4g})); the section is too sparsely sampled "
             "for its thickness there"
-        )
-    return index, spine, t[index]
+        ))
+    return out
+
 
 
 #: Sections of at most this many points are ordered together by ``_order_sections`` (on padded
@@ -649,10 +778,10 @@ def _order_sections(points_list) -> list:
     -----
     The steps of ``_order_points`` run for all sections together where a section's numbers do
     not depend on the others (elementwise operations on padded arrays, one kNN graph and one
-    Dijkstra call for all): the results are bit for bit those of ``_order``. The convex hull,
-    the cubic fits, the slab midpoints and the final checks stay per section; a section with
-    fewer than 10 or more than ``_BATCH_MAX_POINTS`` points, ties at its 8th neighbour, a
-    disconnected kNN graph or a failure anywhere is ordered by ``_order`` itself.
+    Dijkstra call for all; ``_order_points`` is the same steps on a batch of one): the results
+    are bit for bit those of ``_order``. The convex hull and the cubic fits stay per section;
+    a section with fewer than 10 or more than ``_BATCH_MAX_POINTS`` points, ties at its 8th
+    neighbour, a disconnected kNN graph or a collinear hull is ordered by ``_order`` itself.
     """
     results = [None] * len(points_list)
     batched, single = [], []
@@ -677,6 +806,8 @@ def _order_sections(points_list) -> list:
         for (n, p), result in zip(chunk, _order_batch([p for _, p in chunk]), strict=True):
             if result is None:
                 single.append((n, p))
+            elif isinstance(result, Exception):
+                results[n] = result
             else:
                 results[n] = _remember(p, result)
     for n, p in single:
@@ -688,14 +819,15 @@ def _order_sections(points_list) -> list:
 
 
 def _order_batch(ps: list) -> list:
-    """``_order_points`` of sections of >= 10 points at once; None for a section left to it."""
+    """``_order_points`` of sections of >= 10 points at once: per section its result, the
+    FitError it raises, or None for a section left to it."""
     out = [None] * len(ps)
     live, ends = [], []
     for n, p in enumerate(ps):
         try:
             ends.append(_farthest_pair(p))
         except InputError:
-            continue
+            continue  # _order raises it
         live.append(n)
     if not live:
         return out
@@ -703,28 +835,11 @@ def _order_batch(ps: list) -> list:
     kept = [i for i, tau in enumerate(fractions) if tau is not None]
     if not kept:
         return out
-    live = [live[i] for i in kept]
-    ends = [ends[i] for i in kept]
-    group = [ps[n] for n in live]
-    spines = [_cubic_through(fractions[i], p, e) for i, p, e in zip(kept, group, ends, strict=True)]
-    pad, valid = _padded(group)
-    sizes = valid.sum(axis=1)
-    for _ in range(2):
-        polyline = _polyline(np.stack(spines))
-        t, d, total = _camber_coordinates(pad, np.stack(spines), polyline)
-        spines = [_midline_spine(p, e, spines[s], [x[s] for x in polyline],
-                                 (t[s, :m], d[s, :m], total[s]))
-                  for s, (p, e, m) in enumerate(zip(group, ends, sizes, strict=True))]
-    t, d, _ = _camber_coordinates(pad, np.stack(spines))
-    by_t = np.argsort(np.where(valid, t, np.inf), axis=1, kind="stable")
-    tours = _bitonic_tours(np.where(valid, np.take_along_axis(t, by_t, axis=1), 0.0),
-                           np.where(valid, np.take_along_axis(d, by_t, axis=1), 0.0), sizes)
-    for s, n in enumerate(live):
-        m = sizes[s]
-        try:
-            out[n] = _checked_tour(group[s], by_t[s, tours[s, :m]], spines[s], t[s, :m])
-        except FitError:
-            continue  # _order raises it
+    pad, valid = _padded([ps[live[i]] for i in kept])
+    tours = _tours(pad, valid.sum(axis=1), np.array([ends[i] for i in kept]),
+                   [fractions[i] for i in kept])
+    for i, result in zip(kept, tours, strict=True):
+        out[live[i]] = result
     return out
 
 
@@ -815,28 +930,45 @@ def _bitonic_tours(t: np.ndarray, d: np.ndarray, sizes: np.ndarray) -> np.ndarra
 
 
 def _untangled(p2: np.ndarray) -> np.ndarray:
-    """Order of the closed polygon p2 with swapped neighbours put back: (b, c) in a-b-c-e becomes
-    a-c-b-e wherever that is shorter. The bitonic tour leaves such pairs on dense sections where
-    a side curves strongly in the camber coordinates (2-16 pairs a section of 2000 points on the
-    synthetic turbine's suction side), and the interpolating curve zigzags through them (0.15 mm
-    off)."""
-    index = np.arange(len(p2))
-    shifted = (index + np.arange(4)[:, None]) % len(p2)  # rows i, i + 1, i + 2, i + 3
-    for _ in range(len(p2)):
-        a, b, c, e = p2[index[shifted]]  # a = q[i], b = q[i + 1], ... with q = p2[index]
-        ab = np.linalg.norm(a - b, axis=1)
-        gain = (ab + np.linalg.norm(c - e, axis=1)
-                - np.linalg.norm(a - c, axis=1) - np.linalg.norm(b - e, axis=1))
-        scale = float(ab.max())
-        swaps = []  # windows i..i+3 that share no swapped point (round the seam too)
-        for i in np.flatnonzero(gain > 1e-12 * scale):
-            if not swaps or (i - swaps[-1] >= 3 and swaps[0] + len(p2) - i >= 3):
-                swaps.append(int(i))
-        if not swaps:
-            return index
-        for i in swaps:
-            j, k = (i + 1) % len(p2), (i + 2) % len(p2)
-            index[j], index[k] = index[k], index[j]
+    """Order of the closed polygon p2 with swapped neighbours put back (``_untangle``)."""
+    m = len(p2)
+    return _untangle(p2[None], np.arange(m)[None], np.array([m]))[0]
+
+
+def _untangle(pad: np.ndarray, index: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The closed polygons ``pad[s, index[s]]`` (S, M) of padded sections with swapped neighbours
+    put back: (b, c) in a-b-c-e becomes a-c-b-e wherever that is shorter. The bitonic tour
+    leaves such pairs on dense sections where a side curves strongly in the camber coordinates
+    (2-16 pairs a section of 2000 points on the synthetic turbine's suction side), and the
+    interpolating curve zigzags through them (0.15 mm off).
+
+    Rounds of swaps until none is left, at most a section's size, for all sections together
+    (a section without swaps keeps its order); each round's swaps are chosen section by section.
+    """
+    index = index.copy()
+    n_sec, width = index.shape
+    rows = np.arange(n_sec)[:, None]
+    pos = np.arange(width)
+    shifted = np.mod(pos + np.arange(4)[:, None, None], sizes[:, None])  # i, i + 1, i + 2, i + 3
+    live = pos < sizes[:, None]
+    for done in range(width):
+        a, b, c, e = pad[rows, index][rows, shifted]  # a = q[i], b = q[i + 1], ... of q = p[index]
+        ab = np.linalg.norm(a - b, axis=-1)
+        gain = (ab + np.linalg.norm(c - e, axis=-1)
+                - np.linalg.norm(a - c, axis=-1) - np.linalg.norm(b - e, axis=-1))
+        scale = np.where(live, ab, 0.0).max(axis=1)
+        swap = live & (gain > 1e-12 * scale[:, None]) & (done < sizes)[:, None]
+        if not swap.any():
+            break
+        for s in np.flatnonzero(swap.any(axis=1)):
+            m = int(sizes[s])
+            chosen = []  # windows i..i+3 that share no swapped point (round the seam too)
+            for i in np.flatnonzero(swap[s]):
+                if not chosen or (i - chosen[-1] >= 3 and chosen[0] + m - i >= 3):
+                    chosen.append(int(i))
+            for i in chosen:
+                j, k = (i + 1) % m, (i + 2) % m
+                index[s, j], index[s, k] = index[s, k], index[s, j]
     return index
 
 
@@ -937,26 +1069,37 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
     m = len(p)
     if m < 3:
         return []
-    edge_vec = np.roll(p, -1, axis=0) - p
-    step = np.linalg.norm(edge_vec, axis=1)
-    w = min(_GAP_WINDOW, (m - 1) // 2)
-    offsets = np.arange(1, w + 1)
-    windows = step[(np.arange(m)[:, None] + np.concatenate([-offsets, offsets])[None, :]) % m]
-    if w == 4:  # the median of 4: the mean of the middle two, as np.median takes it
-        srt = np.sort(windows.reshape(m, 2, 4), axis=2)
-        mid = (srt[:, :, 1] + srt[:, :, 2]) / 2
-        before, after = mid[:, 0], mid[:, 1]
-    else:
-        before = np.median(windows[:, :w], axis=1)
-        after = np.median(windows[:, w:], axis=1)
-    local = np.maximum(before, after)
+    gap = _gap_mask(p[None], np.array([m]), factor)[0]
+    return [(int(i), int((i + 1) % m)) for i in np.flatnonzero(gap)]
+
+
+def _gap_mask(ordered: np.ndarray, sizes: np.ndarray, factor: float = GAP_FACTOR) -> np.ndarray:
+    """(S, M) bool: the steps (i, i + 1) that :func:`find_gaps` finds in S ordered sections of
+    at least 3 points padded to (S, M, 2) (False past a section's end)."""
+    n_sec, width = ordered.shape[:2]
+    rows = np.arange(n_sec)[:, None]
+    pos = np.arange(width)
+    m = sizes[:, None]
+    edge_vec = ordered[rows, np.mod(pos + 1, m)] - ordered
+    step = np.linalg.norm(edge_vec, axis=-1)
+    # the medians of the w steps before and after each step, as np.median takes them: the
+    # middle one or the mean of the middle two (the window's unused places sort last)
+    w = np.minimum(_GAP_WINDOW, (sizes - 1) // 2)[:, None, None, None]
+    offsets = np.arange(1, _GAP_WINDOW + 1)
+    windows = step[rows[..., None], np.mod(pos[:, None] + np.concatenate([-offsets, offsets]),
+                                           m[..., None])].reshape(n_sec, width, 2, _GAP_WINDOW)
+    srt = np.sort(np.where(offsets <= w, windows, np.inf), axis=-1)
+    mid = (np.take_along_axis(srt, (w - 1) // 2, axis=-1)
+           + np.take_along_axis(srt, w // 2, axis=-1))[..., 0] / 2
+    local = np.maximum(mid[..., 0], mid[..., 1])
     # the polygon's turning at both ends of each step: a step that skips an edge's nose turns the
     # outline by most of 180 degrees while being only ~2 side spacings long
-    heading = np.arctan2(edge_vec[:, 1], edge_vec[:, 0])
-    turn = np.abs(np.mod(heading - np.roll(heading, 1) + np.pi, 2 * np.pi) - np.pi)  # at vertex i
-    across = turn + np.roll(turn, -1)  # at both ends of step i
+    heading = np.arctan2(edge_vec[..., 1], edge_vec[..., 0])
+    turn = np.abs(np.mod(heading - heading[rows, np.mod(pos - 1, m)] + np.pi, 2 * np.pi)
+                  - np.pi)  # at vertex i
+    across = turn + turn[rows, np.mod(pos + 1, m)]  # at both ends of step i
     gap = (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
-    return [(int(i), int((i + 1) % m)) for i in np.flatnonzero(gap)]
+    return gap & (pos < m)
 
 
 # --- edges: circles and conics -------------------------------------------------------------------
@@ -1663,10 +1806,13 @@ class Section:
     def part_knots(self, name: str) -> np.ndarray:
         """The distinct knots of ``curve`` in a part's range (its data parameters), joins included."""
         lo, hi = self.part_range(name)
-        k = self.curve.k
-        base = np.unique(self.curve.t[k:-k])
-        base = base[base < 1.0]
-        every = np.concatenate([base, base + 1.0])
+        every = self._parts.get(_KNOTS_KEY)
+        if every is None:
+            k = self.curve.k
+            t = self.curve.t[k:-k]  # sorted: its distinct values without np.unique's sort
+            base = t[np.concatenate([[True], t[1:] != t[:-1]])]
+            base = base[base < 1.0]
+            every = self._parts[_KNOTS_KEY] = _frozen(np.concatenate([base, base + 1.0]))
         eps = 1e-12
         return every[(every >= lo - eps) & (every <= hi + eps)]
 
@@ -1684,21 +1830,27 @@ class Section:
             Open quintic on ``part_range(name)``; ``m + 4`` control points for the part's m points.
         """
         cached = self._parts.get(name)
-        if cached is not None:
-            return cached
-        lo, hi = self.part_range(name)
-        sites = self.part_knots(name)
-        sites[0], sites[-1] = lo, hi
+        if cached is None:
+            self._part_number(name)  # InputError for a name that is not a part's
+            self._make_parts()
+            cached = self._parts[name]
+        return cached
+
+    def _make_parts(self) -> None:
+        """All four parts into the cache, their control points in one pass (whoever wants one
+        part wants them all: the sections' output)."""
         k = self.curve.k
-        knots = np.concatenate([np.full(k + 1, lo), sites[1:-1], np.full(k + 1, hi)])
+        knots = []
+        for name in self.part_names:
+            lo, hi = self.part_range(name)
+            knots.append(np.concatenate([np.full(k + 1, lo), self.part_knots(name)[1:-1],
+                                         np.full(k + 1, hi)]))
         # That interpolant is unique in the part's spline space and the closed curve's piece is
         # in it, so its control points are the piece's: read off by blossoming (exact, ~10x
         # cheaper than solving the interpolation system, which met the piece to ~1e-10).
-        spline = BSpline.construct_fast(_frozen(knots),
-                                        _frozen(_clamped_piece(self.curve, knots)), k,
-                                        extrapolate=False)
-        self._parts[name] = spline
-        return spline
+        for name, t, c in zip(self.part_names, knots, _clamped_pieces(self.curve, knots),
+                              strict=True):
+            self._parts[name] = BSpline.construct_fast(_frozen(t), _frozen(c), k, extrapolate=False)
 
     def part_indices(self, name: str) -> np.ndarray:
         """Indices into ``points`` of the points on a part (both joins included), in order."""
@@ -1925,6 +2077,8 @@ def _edge_radius(ordered: np.ndarray, edge: Edge, shape=None) -> float | None:
     return shape.radius if isinstance(shape, Circle) else _across(shape, ordered[edge.tip % len(ordered)])
 
 
+#: Key of the curve's distinct knots (over two periods) in a Section's cache.
+_KNOTS_KEY = ("distinct knots",)
 #: Key of an edge's conic in a Section's cache (``features`` reads it): a tuple, never a part name.
 EDGE_SHAPE_KEY = "edge shape"
 
