@@ -174,25 +174,26 @@ def test_curve_crossing_finds_a_loop_and_not_a_simple_curve():
     assert np.allclose(curve_crossing(eight), (0.0, 0.0), atol=1e-6)
 
 
-def test_the_crossing_sweep_misses_no_pair_the_kd_tree_finds():
-    # curve_crossing decides by a sweep and reports by the KD-tree: the sweep's candidates must
-    # hold every pair within reach, on a blade's polygon and on scattered points alike
-    from scipy.spatial import cKDTree
-
-    from bladerepair.checks import _near_pairs
-    from bladerepair.section import fit_section
+def test_the_crossing_sweep_misses_no_crossing_pair():
+    # curve_crossing decides by a sweep over the edges' extents: its candidates must hold every
+    # pair that crosses (all pairs tested), on scattered polygons, with ties and axis-parallel
+    # edges too, and leave few on a blade's polygon
+    from bladerepair.checks import _overlapping_pairs
+    from bladerepair.section import _crossing_pairs, fit_section
 
     sim = _intact(2)
     curve = fit_section(sim.points[sim.rows(sim.section_ids[0])][:, :2]).curve
+    blade = curve(np.linspace(0, 1, 2000, endpoint=False))
+    assert len(_overlapping_pairs(blade, np.roll(blade, -1, axis=0))[0]) < 20
     rng = np.random.default_rng(2)
-    for mid in (curve(np.linspace(0, 1, 2000, endpoint=False)), rng.normal(size=(500, 2)),
-                rng.normal(size=(500, 2)) * [0.1, 3.0]):
-        r = float(np.median(np.linalg.norm(np.diff(mid, axis=0), axis=1)))
-        i, j = _near_pairs(mid, r)
-        swept = set(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist(), strict=True))
-        assert len(swept) == len(i)  # each pair once
-        assert set(map(tuple, cKDTree(mid).query_pairs(r, output_type="ndarray").tolist())) <= swept
-        assert np.all(np.abs(mid[i] - mid[j]) <= r)
+    for p in (blade, rng.normal(size=(300, 2)), rng.normal(size=(300, 2)) * [0.1, 3.0],
+              np.round(rng.normal(size=(300, 2)) * 3)):
+        q = np.roll(p, -1, axis=0)
+        i, j, cross = _crossing_pairs(p, q, *np.triu_indices(len(p), 1))
+        a, b = _overlapping_pairs(p, q)
+        swept = set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist(), strict=True))
+        assert len(swept) == len(a)  # each pair once
+        assert set(zip(i[cross].tolist(), j[cross].tolist(), strict=True)) <= swept
 
 
 def test_single_section_is_refused(tmp_path, capsys):

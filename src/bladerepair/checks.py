@@ -317,27 +317,39 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
     return measurement, checks
 
 
-def _near_pairs(mid: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (i, j) of the points ``mid`` at most ``r`` apart in x and in y (a superset of those
-    at most ``r`` apart): a sweep along the longer axis (the fewer candidates), vectorised."""
-    along = int(np.ptp(mid[:, 1]) > np.ptp(mid[:, 0]))
-    order = np.argsort(mid[:, along])
-    xs, ys = mid[order, along], mid[order, 1 - along]
-    start = np.arange(1, len(xs) + 1)  # each sorted point pairs with the next ones within r
-    count = np.searchsorted(xs, xs + r, side="right") - start
-    a = np.repeat(np.arange(len(xs)), count)
+def _overlapping_pairs(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (i, j) of the closed polygon's edges p[i] -> q[i] that may cross properly (a
+    superset of those that do): along the longer axis, one edge starts before the other ends
+    (taken in the order of their starts), and their ranges across it overlap.
+
+    A proper crossing is inside both edges: inside both open ranges along the axis, or, for an
+    edge perpendicular to it, at its place inside the other's open range; so no such pair is
+    missed, and consecutive edges of a stretch monotone along the axis (they only touch) are no
+    candidates. A blade section's polygon (two such stretches, nose to nose) leaves a few pairs
+    at the noses. A sweep, vectorised.
+    """
+    along = int(np.ptp(p[:, 1]) > np.ptp(p[:, 0]))
+    lo, hi = np.minimum(p[:, along], q[:, along]), np.maximum(p[:, along], q[:, along])
+    order = np.argsort(lo, kind="stable")  # timsort: a merge of the few monotone stretches
+    lo_sorted = lo[order]
+    start = np.arange(1, len(lo) + 1)  # each edge pairs with the next ones starting before its end
+    # (none for an edge perpendicular to the axis where the next ones start)
+    count = np.maximum(np.searchsorted(lo_sorted, hi[order], side="left") - start, 0)
+    a = np.repeat(np.arange(len(lo)), count)
     b = np.arange(len(a)) + np.repeat(start - (np.cumsum(count) - count), count)
-    keep = np.abs(ys[a] - ys[b]) <= r
-    return order[a[keep]], order[b[keep]]
+    i, j = order[a], order[b]
+    y_lo = np.minimum(p[:, 1 - along], q[:, 1 - along])
+    y_hi = np.maximum(p[:, 1 - along], q[:, 1 - along])
+    keep = (y_lo[i] <= y_hi[j]) & (y_lo[j] <= y_hi[i])
+    return i[keep], j[keep]
 
 
 def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:
     """Where a closed planar curve crosses itself, or None.
 
     The curve is sampled densely (``samples_per_span`` points per knot span, at least 2000) and
-    the polygon's non-adjacent edges are tested for crossings (edges whose midpoints are within
-    the longest edge of each other, then the orientation test on the candidate pairs;
-    vectorised).
+    the polygon's non-adjacent edges are tested for crossings (the orientation test on the edge
+    pairs whose extents overlap; vectorised).
 
     Returns
     -------
@@ -368,13 +380,13 @@ def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:
     if not np.isfinite(p).all():
         raise ValueError("curve_crossing: the curve has non-finite points")
     q = np.roll(p, -1, axis=0)
-    length = np.linalg.norm(q - p, axis=1)
-    mid = (p + q) / 2
-    reach = float(length.max()) * (1 + 1e-9)  # crossing edges have midpoints nearer than this
-    # Whether any edges cross: a sweep finds the candidate pairs 2x faster than a KD-tree.
-    if not _crossing_pairs(p, q, *_near_pairs(mid, reach))[2].any():
+    # Whether any edges cross: a sweep finds few candidate pairs (a KD-tree on the midpoints,
+    # within the longest edge, finds every pair of neighbours too).
+    if not _crossing_pairs(p, q, *_overlapping_pairs(p, q))[2].any():
         return None
     # Which crossing to report (the rare case): the first in the KD-tree's order, as always.
+    mid = (p + q) / 2
+    reach = float(np.linalg.norm(q - p, axis=1).max()) * (1 + 1e-9)  # crossing edges are nearer
     pairs = cKDTree(mid).query_pairs(reach, output_type="ndarray")
     i, j, cross = _crossing_pairs(p, q, pairs[:, 0], pairs[:, 1])
     k = int(np.flatnonzero(cross)[0])

@@ -450,18 +450,17 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
                 dr = _norm(qt - pts[:, a])
                 t_left = np.cumsum(steps, axis=1)[:, a - 2] if a > 1 else np.zeros(len(todo))
                 x0 = t_left + steps[:, a - 1] * dl / np.maximum(dl + dr, 1e-300)
-                own_l = dl / (ti - window[:, a - 1])
-                own_r = dr / (window[:, a] - ti)
-                rest = np.delete(per_step, a - 1, axis=1)
-                lo = np.minimum(np.minimum(rest.min(axis=1), own_l), own_r)
-                hi = np.maximum(np.maximum(rest.max(axis=1), own_l), own_r)
+                own = [dl / (ti - window[:, a - 1]), dr / (window[:, a] - ti)]
+                rest = [per_step[:, c] for c in range(_WINDOW - 1) if c != a - 1]
             else:
                 end = 0 if a == 0 else _WINDOW - 1
                 dn = _norm(qt - pts[:, end])
                 x0 = -dn if a == 0 else steps.sum(axis=1) + dn
-                own = dn / (window[:, 0] - ti) if a == 0 else dn / (ti - window[:, -1])
-                lo = np.minimum(per_step.min(axis=1), own)
-                hi = np.maximum(per_step.max(axis=1), own)
+                own = [dn / (window[:, 0] - ti) if a == 0 else dn / (ti - window[:, -1])]
+                rest = list(per_step.T)
+            # (reductions over the stacked columns: along a short axis they are several times
+            # slower)
+            lo, hi = np.minimum.reduce(rest + own), np.maximum.reduce(rest + own)
         regular = ok & (hi <= SPACING_RATIO * lo)
         for key, value in (("row", todo), ("shape", np.full(len(todo), s)), ("window", window),
                            ("pts", pts), ("seg", seg), ("steps", steps), ("x0", x0), ("ok", ok),
@@ -878,6 +877,54 @@ def _noise_estimate(d: SectionDeviations, start, size) -> float:
 # --- the other sections' evidence --------------------------------------------------------------
 
 
+class _ClosedCurves:
+    """Closed curves of one degree on [0, 1] (one per section), evaluated together.
+
+    The power form of every knot span of all the curves at once (``bspline._power_basis`` on
+    their knot vectors end to end), then, for any parameters, one span search per curve, one
+    gather and Horner's rule: the same as each curve's ``curve(x)`` and ``curve(x, 1)`` to
+    ~1e-13 relative, where scipy's evaluation is one call per curve and derivative (~0.15 µs a
+    point; the cross-section stage evaluates ~6400 points per section).
+    """
+
+    def __init__(self, curves):
+        k = curves[0].k
+        n_spans = np.array([len(c.c) - k for c in curves])      # the spans of [0, 1]
+        local = np.arange(n_spans.sum()) - np.repeat(np.cumsum(n_spans) - n_spans, n_spans)
+        t = np.concatenate([c.t for c in curves])
+        span = np.repeat(np.cumsum([0] + [len(c.t) for c in curves[:-1]]) + k, n_spans) + local
+        first = np.repeat(np.cumsum([0] + [len(c.c) for c in curves[:-1]]), n_spans) + local
+        basis = bspline._power_basis(t, k, span)                # (k+1 functions, k+1 powers, S)
+        c = np.concatenate([np.asarray(cv.c, dtype=np.float64) for cv in curves])
+        power = np.einsum("rps,srd->pds", basis, c[first[:, None] + np.arange(k + 1)])
+        self.k, self.dim = k, c.shape[1]
+        self.power = power.reshape(-1, len(span))               # (power and coordinate, S)
+        self.left = t[span]
+        self.scale = 1.0 / (t[span + 1] - self.left)
+        self.first = np.cumsum(n_spans) - n_spans
+        self.inner = [cv.t[k + 1:len(cv.c)] for cv in curves]   # searchsorted gives the span
+
+    def __call__(self, x: np.ndarray, derivative: bool = False):
+        """Values (d, S, N) of curve s at its row of parameters x (S, N), in [0, 1]; with
+        ``derivative`` also the first derivatives (d, S, N)."""
+        j = (np.stack([np.searchsorted(inner, row, side="right")
+                       for inner, row in zip(self.inner, x, strict=True)])
+             + self.first[:, None]).ravel()
+        scale = self.scale.take(j)
+        h = (x.ravel() - self.left.take(j)) * scale
+        coef = self.power.take(j, axis=1).reshape(self.k + 1, self.dim, len(j))
+        value = coef[self.k]
+        for p in range(self.k - 1, -1, -1):
+            value = value * h + coef[p]
+        value = value.reshape(self.dim, *x.shape)
+        if not derivative:
+            return value
+        slope = self.k * coef[self.k]
+        for p in range(self.k - 1, 0, -1):
+            slope = slope * h + p * coef[p]
+        return value, (slope * scale).reshape(self.dim, *x.shape)
+
+
 def _cross_samples(sections):
     """The sections as seen by their neighbours: for each (ordered points, gaps, kept), the closed
     centripetal quintic through its kept ordered points, sampled nose to nose on each side at
@@ -886,23 +933,23 @@ def _cross_samples(sections):
     Returns, stacked over the S sections: samples (S, 2F, 2), ``bad`` (S, 2F) (inside a gap),
     ``spread`` (S, 2F) (the normal distance to the chord-length quintic through the same points,
     the interpolation's uncertainty between its points), the two noses (S, 2, 2), and ``near``
-    (S, 2F) (inside a gap or the step on either side of it: step 6). Only the curves and their
-    evaluation are per section; the arc length and the sampling run on all at once.
+    (S, 2F) (inside a gap or the step on either side of it: step 6). Only the curves are fitted
+    per section; their evaluation (:class:`_ClosedCurves`), the arc length and the sampling run
+    on all at once.
     """
     n, g, f = len(sections), _CROSS_GRID, _CROSS_SAMPLES
     grid = np.arange(g) / g
-    pts = np.empty((n, g, 2))
     direction = np.empty((n, 2))
     bad_grid = np.zeros((n, g), bool)
     near_grid = np.zeros((n, g), bool)
-    fits = []
+    curves, chords, params = [], [], []
     for r, (q, gaps, kept) in enumerate(sections):
         p = q[kept]
         u = bspline.parameterize(p, closed=True, exponent=0.5)
         u1 = bspline.parameterize(p, closed=True, exponent=1.0)
-        curve = bspline.interpolate_closed(p, u)
-        fits.append((curve, bspline.interpolate_closed(p, u1), np.append(u, 1.0), np.append(u1, 1.0)))
-        pts[r] = curve(grid)
+        curves.append(bspline.interpolate_closed(p, u))
+        chords.append(bspline.interpolate_closed(p, u1))
+        params.append((np.append(u, 1.0), np.append(u1, 1.0)))
         a = int(np.argmax(_norm(p - p.mean(axis=0))))                # an end of the chord
         direction[r] = p[int(np.argmax(_norm(p - p[a])))] - p[a]     # towards the other end
         pos = np.cumsum(kept) - 1                                    # kept position of each point
@@ -913,10 +960,13 @@ def _cross_samples(sections):
                 hi = hi + 1.0 if hi <= lo else hi
                 x = np.where(grid < lo, grid + 1.0, grid)
                 mask |= (x > lo) & (x < hi)
-    along = np.einsum("sgd,sd->sg", pts, direction)
+    curves = _ClosedCurves(curves)
+    px, py = curves(np.broadcast_to(grid, (n, g)))               # (S, G) each
+    along = px * direction[:, :1] + py * direction[:, 1:]
     ends = np.stack([np.argmin(along, axis=1), np.argmax(along, axis=1)], axis=1)  # (S, 2)
+    step_x, step_y = np.diff(px, axis=1, append=px[:, :1]), np.diff(py, axis=1, append=py[:, :1])
     cum = np.zeros((n, g + 1))
-    np.cumsum(_norm(np.diff(pts, axis=1, append=pts[:, :1])), axis=1, out=cum[:, 1:])
+    np.cumsum(np.sqrt(step_x * step_x + step_y * step_y), axis=1, out=cum[:, 1:])
     length = cum[:, -1:]
     rows = np.arange(n)[:, None]
     # side 1 from the first nose to the second, side 2 back
@@ -928,18 +978,17 @@ def _cross_samples(sections):
     index = np.arange(2 * g + 1)
     at = np.stack([np.interp(x[r], ext[r], index) for r in range(n)])
     uu = np.mod(at / g, 1.0)
-    samples, d1, other = (np.empty((n, 2 * f, 2)) for _ in range(3))
-    for r, (curve, chord, u, u1) in enumerate(fits):
-        samples[r] = curve(uu[r])
-        d1[r] = curve(uu[r], 1)
-        other[r] = chord(np.interp(uu[r], u, u1))
-    off = other - samples
-    spread = np.abs(off[..., 0] * d1[..., 1] - off[..., 1] * d1[..., 0]) / _norm(d1)
+    (sx, sy), (dx, dy) = curves(uu, derivative=True)
+    ox, oy = _ClosedCurves(chords)(np.stack([np.interp(uu[r], u, u1)
+                                             for r, (u, u1) in enumerate(params)]))
+    ox, oy = ox - sx, oy - sy
+    spread = np.abs(ox * dy - oy * dx) / np.sqrt(dx * dx + dy * dy)
     lo = np.floor(at).astype(np.int64) % g
     hi = np.ceil(at).astype(np.int64) % g
     bad = np.take_along_axis(bad_grid, lo, 1) | np.take_along_axis(bad_grid, hi, 1)
     near = np.take_along_axis(near_grid, lo, 1) | np.take_along_axis(near_grid, hi, 1)
-    return samples, bad, spread, pts[rows, ends], near
+    noses = np.stack([px[rows, ends], py[rows, ends]], axis=-1)
+    return np.stack([sx, sy], axis=-1), bad, spread, noses, near
 
 
 @dataclass(frozen=True)
