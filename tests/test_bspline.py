@@ -226,3 +226,27 @@ def test_seed_samples_are_the_curve():
     for window in (None, (0.9, 1.2)):
         seeds = bs._seeds(s, 16, window)
         assert np.abs(seeds.samples - s(bs._wrap(s, seeds.dense))).max() < 1e-13
+
+
+def test_curve_stack_evaluates_as_each_curve_alone():
+    # bs._CurveStack evaluates many closed curves at once: as _evaluate of each, to round-off,
+    # parameters wrapped, a row of parameters per curve or a curve per parameter
+    rng = np.random.default_rng(3)
+    curves = []
+    for n in (12, 30, 57):
+        phi = np.sort(rng.uniform(0, 2 * np.pi, n))
+        p = np.c_[(3 + np.cos(3 * phi)) * np.cos(phi), (2 + 0.5 * np.sin(2 * phi)) * np.sin(phi)]
+        curves.append(bs.interpolate_closed(p, bs.parameterize(p, closed=True, exponent=0.5)))
+    stack = bs._CurveStack(curves)
+    rows = rng.uniform(-0.5, 1.5, (3, 200))
+    which, x = rng.integers(3, size=500), rng.uniform(-0.5, 1.5, 500)
+    by_row = stack(rows, nus=(0, 1, 2))
+    by_point = stack(x, which, nus=(0, 2, 6))  # 6: beyond the degree, zero
+    assert by_row.shape == (3, 3, 200, 2) and by_point.shape == (3, 500, 2)
+    for s, curve in enumerate(curves):
+        for got, at, nus in ((by_row[:, s], rows[s], (0, 1, 2)),
+                             (by_point[:, which == s], x[which == s], (0, 2, 6))):
+            want = bs._evaluate(curve, at, nus)
+            size = np.abs(want).max(axis=(1, 2), keepdims=True)
+            assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(size, 1.0))
+    assert not by_point[2].any()

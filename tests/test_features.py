@@ -321,19 +321,6 @@ def test_features_of_many_sections_are_those_of_each(fitted):
     assert listed[4] is listed[0] is section_features(fresh[0])  # kept with the section
 
 
-def test_curves_evaluated_together_are_evaluated_alone(fitted):
-    sections = [sec for rows in fitted.values() for sec, _, _ in rows]
-    curves = bspline._CurveStack([s.curve for s in sections], 3)
-    rng = np.random.default_rng(3)
-    which = rng.integers(len(sections), size=500)
-    x = rng.uniform(-0.5, 1.5, size=500)  # wrapped, as the curves are closed
-    got = curves(which, x)
-    for k, sec in enumerate(sections):
-        at = which == k
-        want = bspline._evaluate(sec.curve, x[at], (0, 1, 2))
-        assert np.array_equal(got[:, at], want)
-
-
 def test_registrable_is_whether_point_features_can_register(fitted):
     # the input check's shortcut (the thickness only when an edge is missing) against the
     # features it stands for, on sections with gaps here and there

@@ -718,43 +718,84 @@ def _evaluate(spline: BSpline, x, nus=(0,)) -> np.ndarray:
 
 
 class _CurveStack:
-    """Closed curves evaluated together: ``_evaluate`` of each, bit for bit, for the parameters
-    of all of them in one span search and one contraction (their cached derivative tables,
-    ``_table``, stacked). A call of ``_evaluate`` is ~15 µs of overhead, and Newton iterations
-    over many sections (the features' chord extents) make several per section.
+    """Closed curves of one degree (sections, one each), evaluated together.
+
+    The power form of every knot span of all the curves at once (``_power_basis`` on their knot
+    vectors end to end, one call), then for any parameters one span search per curve, one
+    gather and Horner's rule: each curve's values and derivatives as ``_evaluate`` gives them,
+    to ~1e-13 relative, without a call per curve and derivative (~15 µs each for ``_evaluate``,
+    more for scipy's; the outlier check evaluates ~6400 points of each section, the features'
+    Newton iterations a few at a time, many times over).
 
     Parameters
     ----------
     curves : sequence of BSpline
-        Closed curves, all of the same dimension d.
-    rows : int
-        Derivatives 0..rows-1 are wanted.
+        Closed (periodic layout) curves of one degree and dimension.
     """
 
-    def __init__(self, curves, rows: int):
-        tables = [_table(c, rows) for c in curves]
-        knots = [kd for kd, _ in tables]
-        self.dim = np.asarray(curves[0].c).reshape(len(curves[0].c), -1).shape[1]
-        self.table = np.concatenate([q[:, :self.dim * rows] for _, q in tables])  # (spans, rows d, k+1)
-        self.rows = rows
-        # each curve's inner knots (padded with inf) and the index of its first span
-        self.inner = np.full((len(knots), max(len(kd.inner) for kd in knots)), np.inf)
-        for row, kd in zip(self.inner, knots, strict=True):
-            row[:len(kd.inner)] = kd.inner
-        self.first = np.cumsum([0] + [len(kd.left) for kd in knots[:-1]])
-        self.left = np.concatenate([kd.left for kd in knots])
-        self.scale = np.concatenate([kd.scale for kd in knots])
-        self.a = np.array([kd.a for kd in knots])
-        self.period = np.array([kd.b - kd.a for kd in knots])
+    def __init__(self, curves):
+        k = curves[0].k
+        n_spans = np.array([len(c.c) - k for c in curves])      # the spans of the base interval
+        local = np.arange(n_spans.sum()) - np.repeat(np.cumsum(n_spans) - n_spans, n_spans)
+        t = np.concatenate([c.t for c in curves])
+        span = np.repeat(np.cumsum([0] + [len(c.t) for c in curves[:-1]]) + k, n_spans) + local
+        first = np.repeat(np.cumsum([0] + [len(c.c) for c in curves[:-1]]), n_spans) + local
+        c = np.concatenate([np.asarray(cv.c, dtype=np.float64).reshape(len(cv.c), -1)
+                            for cv in curves])
+        width = t[span + 1] - t[span]
+        live = width > 0                        # an empty span is never located (below)
+        basis = np.zeros((k + 1, k + 1, len(span)))
+        basis[..., live] = _power_basis(t, k, span[live])
+        power = np.einsum("rps,srd->pds", basis, c[first[:, None] + np.arange(k + 1)])
+        self.k, self.dim = k, c.shape[1]
+        self.power = power.reshape(-1, len(span))               # (power and coordinate, spans)
+        self.left = t[span]
+        self.scale = np.where(live, 1.0 / np.where(live, width, 1.0), 0.0)
+        self.first = np.cumsum(n_spans) - n_spans
+        # searchsorted(inner, x, "right") is the span of x, past any repeated knot
+        self.inner = [cv.t[k + 1:len(cv.c)] for cv in curves]
+        self.a = np.array([cv.t[k] for cv in curves])
+        self.period = np.array([cv.t[len(cv.c)] - cv.t[k] for cv in curves])
 
-    def __call__(self, which: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """(rows, N, d): derivatives 0..rows-1 of curve ``which[i]`` at ``x[i]``."""
-        a = self.a[which]
-        x = a + np.mod(x - a, self.period[which])  # a + (x - a) = x for a = 0, as _Knots.locate
-        # searchsorted(inner, x, "right") on each curve's own knots
-        j = self.first[which] + np.sum(self.inner[which] <= x[:, None], axis=1)
-        out = _apply(self.table, j, (x - self.left[j]) * self.scale[j])
-        return out.reshape(len(x), self.rows, self.dim).transpose(1, 0, 2)
+    def __call__(self, x: np.ndarray, which: np.ndarray | None = None, nus=(0,)) -> np.ndarray:
+        """(len(nus), *x.shape, d): the nu-th derivatives (0: values) of the curves at x.
+
+        ``which`` None: x is (S, N), a row of parameters for each curve; else x and ``which``
+        are (N,), curve ``which[i]`` at ``x[i]``. Parameters are wrapped to the period.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        if which is None:
+            rows = np.arange(x.shape[0])
+            a, period = self.a[:, None], self.period[:, None]
+        else:
+            which = np.asarray(which, dtype=np.int64)
+            a, period = self.a[which], self.period[which]
+        x = a + np.mod(x - a, period)               # a + (x - a) = x for a = 0, as _Knots.locate
+        if which is None:
+            j = np.stack([self.inner[s].searchsorted(row, side="right") + self.first[s]
+                          for s, row in zip(rows, x, strict=True)]).ravel()
+        else:
+            j = np.empty(len(x), dtype=np.int64)
+            order = np.argsort(which, kind="stable")
+            bounds = np.searchsorted(which[order], np.arange(len(self.inner) + 1))
+            for s in np.flatnonzero(np.diff(bounds)):
+                sel = order[bounds[s]:bounds[s + 1]]
+                j[sel] = self.inner[s].searchsorted(x[sel], side="right") + self.first[s]
+        scale = self.scale.take(j)
+        h = (x.ravel() - self.left.take(j)) * scale
+        k = self.k
+        coef = self.power.take(j, axis=1).reshape(k + 1, self.dim, len(j))
+        out = np.empty((len(nus), len(j), self.dim))
+        for row, nu in enumerate(nus):
+            if nu > k:
+                out[row] = 0.0
+                continue
+            falling = _FALLING[nu]
+            value = coef[k] * falling[k]
+            for p in range(k - 1, nu - 1, -1):      # Horner on the nu-th derivative's powers
+                value = value * h + coef[p] * falling[p]
+            out[row] = (value * scale**nu).T
+        return out.reshape(len(nus), *x.shape, self.dim)
 
 
 def _powers(h: np.ndarray, nu: int, k: int) -> np.ndarray:

@@ -300,7 +300,7 @@ def _extents(curves: _CurveStack, which: np.ndarray, directions: np.ndarray, sam
     x = _SCAN_U[np.stack([np.argmin(proj, axis=1), np.argmax(proj, axis=1)], axis=1)]
     live = np.arange(len(x))  # the curves still iterating
     for _ in range(20):
-        d = np.einsum("vsed,sd->vse", curves(np.repeat(which[live], 2), x[live].ravel())[1:]
+        d = np.einsum("vsed,sd->vse", curves(x[live].ravel(), np.repeat(which[live], 2), (1, 2))
                       .reshape(2, len(live), 2, 2), directions[live])
         g, dg = d[0], d[1]
         step = np.where(dg != 0, -g / np.where(dg != 0, dg, 1.0), 0.0)
@@ -312,7 +312,7 @@ def _extents(curves: _CurveStack, which: np.ndarray, directions: np.ndarray, sam
         if not len(live):
             break
     x = np.mod(x, 1.0)
-    values = np.einsum("sed,sd->se", curves(np.repeat(which, 2), x.ravel())[0]
+    values = np.einsum("sed,sd->se", curves(x.ravel(), np.repeat(which, 2))[0]
                        .reshape(len(x), 2, 2), directions)
     return values[:, 0], values[:, 1], x
 
@@ -408,7 +408,7 @@ def _features(sections, gap_intervals) -> list[Features]:
     too; the disc scans and the extents of all together."""
     scans = np.array([_evaluate(s.curve, _SCAN_U)[0] for s in sections])  # seeds of the extent too
     discs = _disc_scans(sections, scans)
-    curves = _CurveStack([s.curve for s in sections], 3)
+    curves = _CurveStack([s.curve for s in sections])
     out = [{} for _ in sections]
     chords = []  # (section, direction)
     for k, (s, gaps) in enumerate(zip(sections, gap_intervals, strict=True)):

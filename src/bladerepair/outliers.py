@@ -877,54 +877,6 @@ def _noise_estimate(d: SectionDeviations, start, size) -> float:
 # --- the other sections' evidence --------------------------------------------------------------
 
 
-class _ClosedCurves:
-    """Closed curves of one degree on [0, 1] (one per section), evaluated together.
-
-    The power form of every knot span of all the curves at once (``bspline._power_basis`` on
-    their knot vectors end to end), then, for any parameters, one span search per curve, one
-    gather and Horner's rule: the same as each curve's ``curve(x)`` and ``curve(x, 1)`` to
-    ~1e-13 relative, where scipy's evaluation is one call per curve and derivative (~0.15 µs a
-    point; the cross-section stage evaluates ~6400 points per section).
-    """
-
-    def __init__(self, curves):
-        k = curves[0].k
-        n_spans = np.array([len(c.c) - k for c in curves])      # the spans of [0, 1]
-        local = np.arange(n_spans.sum()) - np.repeat(np.cumsum(n_spans) - n_spans, n_spans)
-        t = np.concatenate([c.t for c in curves])
-        span = np.repeat(np.cumsum([0] + [len(c.t) for c in curves[:-1]]) + k, n_spans) + local
-        first = np.repeat(np.cumsum([0] + [len(c.c) for c in curves[:-1]]), n_spans) + local
-        basis = bspline._power_basis(t, k, span)                # (k+1 functions, k+1 powers, S)
-        c = np.concatenate([np.asarray(cv.c, dtype=np.float64) for cv in curves])
-        power = np.einsum("rps,srd->pds", basis, c[first[:, None] + np.arange(k + 1)])
-        self.k, self.dim = k, c.shape[1]
-        self.power = power.reshape(-1, len(span))               # (power and coordinate, S)
-        self.left = t[span]
-        self.scale = 1.0 / (t[span + 1] - self.left)
-        self.first = np.cumsum(n_spans) - n_spans
-        self.inner = [cv.t[k + 1:len(cv.c)] for cv in curves]   # searchsorted gives the span
-
-    def __call__(self, x: np.ndarray, derivative: bool = False):
-        """Values (d, S, N) of curve s at its row of parameters x (S, N), in [0, 1]; with
-        ``derivative`` also the first derivatives (d, S, N)."""
-        j = (np.stack([np.searchsorted(inner, row, side="right")
-                       for inner, row in zip(self.inner, x, strict=True)])
-             + self.first[:, None]).ravel()
-        scale = self.scale.take(j)
-        h = (x.ravel() - self.left.take(j)) * scale
-        coef = self.power.take(j, axis=1).reshape(self.k + 1, self.dim, len(j))
-        value = coef[self.k]
-        for p in range(self.k - 1, -1, -1):
-            value = value * h + coef[p]
-        value = value.reshape(self.dim, *x.shape)
-        if not derivative:
-            return value
-        slope = self.k * coef[self.k]
-        for p in range(self.k - 1, 0, -1):
-            slope = slope * h + p * coef[p]
-        return value, (slope * scale).reshape(self.dim, *x.shape)
-
-
 def _cross_samples(sections):
     """The sections as seen by their neighbours: for each (ordered points, gaps, kept), the closed
     centripetal quintic through its kept ordered points, sampled nose to nose on each side at
@@ -934,7 +886,7 @@ def _cross_samples(sections):
     ``spread`` (S, 2F) (the normal distance to the chord-length quintic through the same points,
     the interpolation's uncertainty between its points), the two noses (S, 2, 2), and ``near``
     (S, 2F) (inside a gap or the step on either side of it: step 6). Only the curves are fitted
-    per section; their evaluation (:class:`_ClosedCurves`), the arc length and the sampling run
+    per section; their evaluation (``bspline._CurveStack``), the arc length and the sampling run
     on all at once.
     """
     n, g, f = len(sections), _CROSS_GRID, _CROSS_SAMPLES
@@ -960,8 +912,8 @@ def _cross_samples(sections):
                 hi = hi + 1.0 if hi <= lo else hi
                 x = np.where(grid < lo, grid + 1.0, grid)
                 mask |= (x > lo) & (x < hi)
-    curves = _ClosedCurves(curves)
-    px, py = curves(np.broadcast_to(grid, (n, g)))               # (S, G) each
+    curves = bspline._CurveStack(curves)
+    px, py = np.moveaxis(curves(np.broadcast_to(grid, (n, g)))[0], -1, 0)  # (S, G) each
     along = px * direction[:, :1] + py * direction[:, 1:]
     ends = np.stack([np.argmin(along, axis=1), np.argmax(along, axis=1)], axis=1)  # (S, 2)
     step_x, step_y = np.diff(px, axis=1, append=px[:, :1]), np.diff(py, axis=1, append=py[:, :1])
@@ -978,9 +930,9 @@ def _cross_samples(sections):
     index = np.arange(2 * g + 1)
     at = np.stack([np.interp(x[r], ext[r], index) for r in range(n)])
     uu = np.mod(at / g, 1.0)
-    (sx, sy), (dx, dy) = curves(uu, derivative=True)
-    ox, oy = _ClosedCurves(chords)(np.stack([np.interp(uu[r], u, u1)
-                                             for r, (u, u1) in enumerate(params)]))
+    (sx, sy), (dx, dy) = np.moveaxis(curves(uu, nus=(0, 1)), -1, 1)
+    ox, oy = np.moveaxis(bspline._CurveStack(chords)(np.stack([
+        np.interp(uu[r], u, u1) for r, (u, u1) in enumerate(params)]))[0], -1, 0)
     ox, oy = ox - sx, oy - sy
     spread = np.abs(ox * dy - oy * dx) / np.sqrt(dx * dx + dy * dy)
     lo = np.floor(at).astype(np.int64) % g
