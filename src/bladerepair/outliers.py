@@ -129,6 +129,23 @@ weight on the adjacent inner section is 3/2, the inverse of that section's weigh
 tell which section holds it. On 5-section blades a 0.05 mm outlier at a join of the middle
 section was then reported in the second or the fourth section instead.
 
+A predictor from the edge run (measured on the intact sections of the bench's configurations,
+11 769 points, 0 / 1 / 5 µm noise; an exploration, not in the package): a point inside an
+edge run (``section.fit_edge``) predicted by the run's circle or ellipse fitted without it, a
+side point by the chord-length cubic of its own side stretch. Clean leave-one-out deviation at
+edges 13 / 10 µm at most (0 / 1 µm noise; the cubic here 197-199), at joins 32-33 (cubic
+236-412); planted 0.05 mm outliers at a 25 µm threshold found at 100 % of edges and 96 % of
+joins with the runs of the clean section (92 % and 90 % with the runs found with the outlier in
+place), against 69 % and 35 % for the in-section stage now. Not adopted: at 5 µm noise the edge
+runs themselves change (155 of 336 runs differ from the noise-free ones, 98 take side points in:
+``fit_edge``'s tolerance grows to 5 x the rms), and the predictor then falls apart (0.5 % of
+edge outliers found, 8 false alarms); an outlier inside the run cuts it short and its
+neighbours are predicted from the wrong model (16-22 % above the threshold at 1 µm with the
+outlier left out); and the synthetic edges are exact conics, which real worn or hand-finished
+edges are not. It would need edge runs that survive an outlier and 5 µm noise (runs found with
+the suspect left out, or taken from the adjacent sections) and a threshold from the conic's own
+residuals.
+
 Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
 now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
 1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
