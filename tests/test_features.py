@@ -335,16 +335,16 @@ def test_registrable_is_whether_point_features_can_register(fitted):
                 ordered = pts[keep][order_points(pts[keep])]
                 gaps = find_gaps(ordered)
                 t = features_module._camber_coordinates(ordered, features_module._spine(ordered))[0]
+                got, = features_module._registrables([ordered], [gaps], [t])
                 try:
                     f = features_module._point_features(ordered, gaps, t)
                 except Exception as exc:  # the same failure from the shortcut
-                    with pytest.raises(type(exc)):
-                        features_module._registrable(ordered, gaps, t)
+                    assert isinstance(got, type(exc))
                     continue
                 usable = (f.le_center is not None and f.te_center is not None
                           or f.chord_direction is not None
                           or f.max_thickness_direction is not None)
-                assert features_module._registrable(ordered, gaps, t) == usable
+                assert got == usable
 
 
 def test_docstring_examples():

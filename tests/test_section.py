@@ -719,7 +719,10 @@ def test_small_solves_and_conic_distances():
         section_module._solve3(np.ones((3, 3)), rhs, "x")
     psi = np.linspace(-1.5, 1.5, 9)
     p = np.c_[3 + 2.5 * np.cos(psi), 1 + np.sin(psi)] + rng.normal(0, 1e-3, (9, 2))
-    coef, origin, scale, dist = section_module._fit_conic(p)
+    design = section_module._stacked_design([p])
+    coef, dist, status = (v[0] for v in section_module._stacked_conics(design))
+    origin, scale = design[2][0], design[4][0]
+    assert status == 0
     x, y = ((p - origin) / scale).T
     ca, cb, cc, cd, ce, cf = coef
     value = ca * x * x + cb * x * y + cc * y * y + cd * x + ce * y + cf
@@ -734,17 +737,19 @@ def test_edge_misfit_is_the_better_of_the_circle_and_ellipse_fits():
     for n, aspect, noise in ((7, 1.0, 1e-3), (9, 1.6, 1e-3), (12, 1.0, 0.0), (5, 1.3, 1e-4)):
         psi = np.linspace(-1.4, 1.4, n)
         run = np.c_[40 + 0.5 * aspect * np.cos(psi), -3 + 0.5 * np.sin(psi)] + rng.normal(0, noise, (n, 2))
-        origin, centre, radius = section_module._kasa(run)
-        res = np.abs(np.linalg.norm(run - origin - centre, axis=1) - radius)
+        # Kasa: the least squares of |q|^2 = 2 q.c + s, q the points less their mean
+        q = run - run.mean(axis=0)
+        (cx, cy, s), *_ = np.linalg.lstsq(np.c_[2 * q, np.ones(n)], (q ** 2).sum(axis=1), rcond=None)
+        res = np.abs(np.hypot(q[:, 0] - cx, q[:, 1] - cy) - np.sqrt(s + cx * cx + cy * cy))
         circle = (res.max(), np.sqrt(np.mean(res ** 2)))
         got = section_module._edge_misfit(run)
         if n >= 6:
-            dist = section_module._fit_conic(run)[3]
+            dist = section_module._stacked_conics(section_module._stacked_design([run]))[1][0]
             best = circle if dist.max() >= circle[0] else (dist.max(), np.sqrt(np.mean(dist ** 2)))
         else:
             best = circle
-        assert np.allclose(got, best, rtol=1e-9, atol=1e-14)
-        assert section_module._edge_misfit(run, good=np.inf) == pytest.approx(circle, rel=1e-9, abs=1e-14)
+        assert np.allclose(got, best, rtol=1e-9, atol=1e-13)  # lstsq's round-off at 0 noise
+        assert section_module._edge_misfit(run, good=np.inf) == pytest.approx(circle, rel=1e-9, abs=1e-13)
         _, scale, d, gram = section_module._design(run)
         s1, s2, s3 = gram[:3, :3], gram[:3, 3:], gram[3:, 3:]
         mmat = s1 - s2 @ section_module._solve3(s3, s2.T, "x")

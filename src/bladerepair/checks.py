@@ -216,43 +216,46 @@ def _one_sided(measurement, s: int) -> bool:
     return not (below and above)
 
 
-def _check_defective(measurement, s: int) -> None:
-    """Refuse a defective section that has no usable feature, or, repaired from one side only,
-    whose gap the deformation cannot span."""
-    from bladerepair.features import _registrable
+def _check_defective(measurement, sections: list) -> None:
+    """Refuse a defective section (of ``sections``, in their order) that has no usable feature,
+    or, repaired from one side only, whose gap the deformation cannot span. Whether each has a
+    feature is found for all at once (their splits batched)."""
+    from bladerepair.features import _registrables
 
     label = _label(measurement)
-    sid = int(measurement.section_ids[s])
-    uv, order, t = _ordered(measurement, s)
-    if order is None:
-        return
-    ordered = uv[order]
-    gaps = find_gaps(ordered)
-    rows = measurement.rows[s][order]
-    for i, j in gaps if _one_sided(measurement, s) else ():
-        chord = float(np.linalg.norm(ordered[j] - ordered[i]))
-        spacing = _local_spacing(ordered, i, j)
-        if chord > span_limit(spacing):
+    found = []  # (section, its ordered points, their gaps and camber coordinates)
+    for s in sections:
+        uv, order, t = _ordered(measurement, s)
+        if order is not None:
+            found.append((s, uv[order], find_gaps(uv[order]), t, order))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
+        usable = _registrables([o for _, o, _, _, _ in found], [g for _, _, g, _, _ in found],
+                               [t for _, _, _, t, _ in found])
+    for (s, ordered, gaps, _, order), ok in zip(found, usable, strict=True):
+        sid = int(measurement.section_ids[s])
+        rows = measurement.rows[s][order]
+        for i, j in gaps if _one_sided(measurement, s) else ():
+            chord = float(np.linalg.norm(ordered[j] - ordered[i]))
+            spacing = _local_spacing(ordered, i, j)
+            if chord > span_limit(spacing):
+                raise InputError(
+                    f"{label}: section {sid}: the gap between lines {rows[i]} and {rows[j]} is at "
+                    f"least {chord:.2f} mm wide, more than the {span_limit(spacing):.2f} mm the "
+                    f"deformation can span from the sound points either side at their {spacing:.3g} "
+                    f"mm spacing (2 x 2k spans, k = {_DEGREE}; Lyu et al. 2017, section 4): the "
+                    "section cannot be repaired from this measurement; measure it again with the "
+                    f"points of 'bladerepair plan --defect-width {chord:.1f}'")
+        if isinstance(ok, FitError):  # no edge runs with sides between them: no feature either
+            ok = False
+        elif isinstance(ok, Exception):
+            continue  # the repair says what is wrong
+        if not ok:
             raise InputError(
-                f"{label}: section {sid}: the gap between lines {rows[i]} and {rows[j]} is at "
-                f"least {chord:.2f} mm wide, more than the {span_limit(spacing):.2f} mm the "
-                f"deformation can span from the sound points either side at their {spacing:.3g} mm "
-                f"spacing (2 x 2k spans, k = {_DEGREE}; Lyu et al. 2017, section 4): the section "
-                "cannot be repaired from this measurement; measure it again with the points of "
-                f"'bladerepair plan --defect-width {chord:.1f}'")
-    try:
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
-            usable = _registrable(ordered, gaps, t)
-    except FitError:  # no edge runs with sides between them: no feature either
-        usable = False
-    except (BladeRepairError, ValueError, np.linalg.LinAlgError):
-        return  # the repair says what is wrong
-    if not usable:
-        raise InputError(
-            f"{label}: section {sid}: no usable feature on its sound points (neither both edge "
-            "circles O1, O2, nor the chord, nor the maximum thickness), so it cannot be registered "
-            "to its intact neighbour and, as in Lyu et al. (2017, section 5.1), it is not repaired; "
-            "measure more of its sound surface (both edges, or the thickest part)")
+                f"{label}: section {sid}: no usable feature on its sound points (neither both edge "
+                "circles O1, O2, nor the chord, nor the maximum thickness), so it cannot be "
+                "registered to its intact neighbour and, as in Lyu et al. (2017, section 5.1), it "
+                "is not repaired; measure more of its sound surface (both edges, or the thickest "
+                "part)")
 
 
 def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
@@ -308,9 +311,8 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
             warn(o.describe(label))
     if drop_outliers and report.outliers:
         measurement = without_outliers(measurement, report)
-    for s in range(measurement.n_sections):
-        if measurement.status[s] == "defective":
-            _check_defective(measurement, s)
+    _check_defective(measurement, [s for s in range(measurement.n_sections)
+                                    if measurement.status[s] == "defective"])
     checks = InputChecks(warnings=tuple(notes), outliers=report,
                          dropped=bool(drop_outliers and report.outliers),
                          chord=chord)

@@ -49,6 +49,7 @@ from bladerepair._arrays import frozen_copy as _frozen
 from bladerepair.bspline import _CurveStack, _evaluate, project_points
 from bladerepair.errors import FitError, InputError
 from bladerepair.section import (
+    _FIT_ERRORS,
     EDGE_SHAPE_KEY,
     LEADING_EDGE,
     SUCTION,
@@ -58,8 +59,9 @@ from bladerepair.section import (
     _across,
     _as_points2,
     _camber_coordinates,
+    _raised,
     _spine,
-    _split,
+    _split_sections,
     edge_shape,
     find_gaps,
 )
@@ -604,11 +606,22 @@ def _point_features(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=Non
     return _features([section], [intervals])[0]
 
 
-def _registrable(p: np.ndarray, gaps, t: np.ndarray) -> bool:
-    """Whether ``_point_features(p, gaps, t)`` has a feature to register the section by: both
-    edge circles (the chord direction needs them too) or the maximum thickness. The thickness
-    is only measured when an edge is missing, the chord and the area never."""
-    section, intervals = _point_section(p, gaps, t)
+def _registrables(ps: list, gaps_list: list, ts: list) -> list:
+    """Per section, whether ``_point_features(p, gaps, t)`` has a feature to register it by
+    (both edge circles, which the chord direction needs too, or the maximum thickness), or the
+    exception (one of ``section._FIT_ERRORS``) it raises; the sections' splits batched. The
+    thickness is only measured when an edge is missing, the chord and the area never."""
+    out = []
+    for item in _point_sections(ps, gaps_list, ts):
+        try:
+            out.append(_registrable(*_raised(item)))
+        except _FIT_ERRORS as error:
+            out.append(error)
+    return out
+
+
+def _registrable(section: Section, intervals) -> bool:
+    """:func:`_registrables`'s answer for one section and its gaps' parameter intervals."""
     if all(_edge(section, name, intervals) is not None for name in (LEADING_EDGE, TRAILING_EDGE)):
         return True
     scan = _evaluate(section.curve, _SCAN_U)[0]
@@ -619,12 +632,36 @@ def _point_section(p: np.ndarray, gaps, t: np.ndarray, *, leading_edge_near=None
                    exponent: float = 0.5) -> tuple[Section, list[tuple[float, float]]]:
     """The section through ordered points of a defective section and its gaps' parameter
     intervals (``_point_features``)."""
-    p = _as_points2(p, "points2")
-    if len(p) < 10:
-        raise InputError(f"a section needs at least 10 points, got {len(p)}")
-    gaps = find_gaps(p) if gaps is None else [(int(i), int(j)) for i, j in gaps]
-    section, shift = _split(p, np.asarray(t, dtype=np.float64), height=0.0, exponent=exponent,
-                            leading_edge_near=leading_edge_near, gaps=gaps)
-    m = len(p)
-    shifted = [((i - shift) % m, (j - shift) % m) for i, j in gaps]
-    return section, _gap_intervals(section, shifted)
+    return _raised(_point_sections([p], [gaps], [t], leading_edge_near=[leading_edge_near],
+                                   exponent=exponent)[0])
+
+
+def _point_sections(ps: list, gaps_list: list, ts: list, *, leading_edge_near=None,
+                    exponent: float = 0.5) -> list:
+    """:func:`_point_section` of many sections at once, their splits batched
+    (``section._split_sections``): per section its (Section, gap intervals) or the exception
+    (one of ``section._FIT_ERRORS``) it raises."""
+    near = [None] * len(ps) if leading_edge_near is None else list(leading_edge_near)
+    results, jobs = [None] * len(ps), []
+    for k, (p, gaps) in enumerate(zip(ps, gaps_list, strict=True)):
+        try:
+            p = _as_points2(p, "points2")
+            if len(p) < 10:
+                raise InputError(f"a section needs at least 10 points, got {len(p)}")
+        except _FIT_ERRORS as error:
+            results[k] = error
+            continue
+        jobs.append((k, p, find_gaps(p) if gaps is None else [(int(i), int(j)) for i, j in gaps]))
+    splits = _split_sections([p for _, p, _ in jobs],
+                             [np.asarray(ts[k], dtype=np.float64) for k, _, _ in jobs],
+                             [gaps for _, _, gaps in jobs], heights=[0.0] * len(jobs),
+                             exponent=exponent, leading_edge_near=[near[k] for k, _, _ in jobs])
+    for (k, p, gaps), split in zip(jobs, splits, strict=True):
+        try:
+            section, shift = _raised(split)
+            m = len(p)
+            results[k] = (section, _gap_intervals(section, [((i - shift) % m, (j - shift) % m)
+                                                            for i, j in gaps]))
+        except _FIT_ERRORS as error:
+            results[k] = error
+    return results

@@ -1155,31 +1155,76 @@ def fit_circle(points) -> Circle:
     >>> np.round(c.center, 12).tolist(), round(c.radius, 12)
     ([1.0, -1.0], 2.0)
     """
+    return _raised(_fit_circles(_stacked_design([_circle_points(points)]))[0])
+
+
+def _circle_points(points) -> np.ndarray:
+    """The points as (n, 2) floats; FitError unless n >= 3."""
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
         raise FitError(f"a circle needs at least 3 points (n, 2), got shape {p.shape}")
-    mean, c, r = _kasa(p)
-    q = p - mean
-    aug = np.empty((len(q), 4))  # the Jacobian of the residuals, then the residuals
-    aug[:, 2] = -1.0
-    cx, cy = c.tolist()
+    return p
+
+
+def _fit_circles(design: tuple) -> list:
+    """:func:`fit_circle` of the runs of a :func:`_stacked_design`, all at once: per run its
+    Circle or the FitError it raises. Kasa's circles start a Gauss-Newton iteration on the
+    geometric distances that each run leaves when its own step is below 1e-13 of its radius
+    (or of 1 mm), or after 20 steps."""
+    valid, n, origin, rel, scale, _, gram = design
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx, cy, radius, ok = _kasa_circles(gram.reshape(-1, 36).T, n)
+    centre = np.stack([cx, cy], axis=1) * scale[:, None]  # relative to the origin, in mm
+    r = radius * scale
+    errors = {i: FitError("cannot fit a circle: the points are collinear")
+              for i in np.flatnonzero(~ok).tolist()}
+    live = np.flatnonzero(ok)
     for _ in range(20):
-        rel = q - (cx, cy)
-        dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-        np.divide(rel, -dist[:, None], out=aug[:, :2])
-        np.subtract(dist, r, out=aug[:, 3])
-        normal = aug[:, :3].T @ aug  # J^T J and J^T res in one product
-        step = _solve3(normal[:, :3], -normal[:, 3], "a circle").tolist()  # 3x3 normal equations
-        if not all(map(math.isfinite, step)):  # 3 points all but collinear: no circle to speak of
-            raise FitError("cannot fit a circle: the points are (nearly) collinear")
-        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
-        if max(map(abs, step)) < 1e-13 * max(r, 1.0):
+        if not len(live):
             break
-    c = np.array([cx, cy])
-    rel = q - c
-    res = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - r
-    return Circle(center=_frozen(c + mean), radius=abs(r), rms=float(np.sqrt(np.dot(res, res) / len(res))),
-                  max_residual=float(np.max(np.abs(res))))
+        v = valid[live]
+        off = rel[live] - centre[live, None]
+        dist = np.sqrt(np.einsum("rij,rij->ri", off, off))
+        aug = np.zeros(v.shape + (4,))  # per point the Jacobian of its residual, then the residual
+        np.divide(off, -dist[..., None], out=aug[..., :2], where=v[..., None])
+        aug[..., 2][v] = -1.0
+        np.subtract(dist, r[live, None], out=aug[..., 3], where=v)
+        normal = np.swapaxes(aug[..., :3], 1, 2) @ aug  # J^T J and J^T res in one product
+        adj, det = _adjugates(*(normal[:, i, j] for i, j in _UPPER3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = -(adj @ normal[:, :, 3:])[..., 0] / det[:, None]  # 3x3 normal equations
+        # det 0: collinear; a step not finite: 3 points all but collinear, no circle to speak of
+        bad = (det == 0.0) | ~np.isfinite(step).all(axis=1)
+        for i, zero in zip(live[bad].tolist(), (det[bad] == 0.0).tolist(), strict=True):
+            errors[i] = FitError("cannot fit a circle: the points are collinear" if zero else
+                                 "cannot fit a circle: the points are (nearly) collinear")
+        live, step = live[~bad], step[~bad]
+        centre[live] += step[:, :2]
+        r[live] += step[:, 2]
+        live = live[~(np.abs(step).max(axis=1) < 1e-13 * np.maximum(r[live], 1.0))]
+    off = rel - centre[:, None]
+    with np.errstate(invalid="ignore"):
+        res = np.where(valid, np.sqrt(np.einsum("rij,rij->ri", off, off)) - r[:, None], 0.0)
+    rms = np.sqrt(np.einsum("ri,ri->r", res, res) / n).tolist()
+    worst = np.abs(res).max(axis=1).tolist()
+    centre += origin
+    return [errors[i] if i in errors else
+            Circle(center=_frozen(centre[i]), radius=abs(float(r[i])), rms=rms[i], max_residual=worst[i])
+            for i in range(len(n))]
+
+
+#: The (row, column) entries of a symmetric 3 x 3 matrix's upper triangle, as :func:`_adjugates`
+#: takes them.
+_UPPER3 = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def _adjugates(a00, a01, a02, a11, a12, a22) -> tuple[np.ndarray, np.ndarray]:
+    """(adjugates (r, 3, 3), determinants (r,)) of r symmetric 3 x 3 matrices given by their upper
+    entries, (r,) each: the inverses are ``adj / det`` (:func:`_solve3`'s rule, a stack at once)."""
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    return np.stack([c00, c01, c02, c01, c11, c12, c02, c12, c22], axis=1).reshape(-1, 3, 3), det
 
 
 def _solve3(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
@@ -1195,22 +1240,18 @@ def _solve3(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
     return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) @ b / det
 
 
-def _kasa(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Algebraic circle (Kasa): (origin, centre relative to it, radius); FitError if collinear."""
-    mean = p.sum(axis=0) / len(p)
-    q = p - mean  # centred: the normal equations stay well conditioned far from the origin
-    # Least squares of |q|^2 = 2 q.c + s: centred, the normal equations split into the 2 x 2
-    # scatter system for c and s = mean |q|^2 (Cramer's rule, in floats: this runs per edge-growth
-    # step, and LAPACK's call overhead was most of its cost).
-    r2 = np.einsum("ij,ij->i", q, q)
-    (sxx, sxy), (_, syy) = (q.T @ q).tolist()
-    bx, by = (0.5 * (r2 @ q)).tolist()
+def _kasa_circles(g: np.ndarray, n: np.ndarray) -> tuple:
+    """Algebraic circles (Kasa) of stacked runs from the entries ``g`` (36, r) of their Gram
+    matrices (:func:`_stacked_design`'s, ``g[6 i + j]`` the (i, j) entries): (centres' x, y and
+    radii, in the scaled coordinates; ok, false where the points are (nearly) collinear)."""
+    # centred, the least squares of |q|^2 = 2 q.c + s split into the scatter system for c and
+    # s = mean |q|^2 (Cramer's rule)
+    sxx, sxy, syy = g[21], g[22], g[28]
     det = sxx * syy - sxy * sxy
-    if not det > 1e-12 * (sxx + syy) ** 2:  # (nearly) collinear: the scatter has rank 1
-        raise FitError("cannot fit a circle: the points are collinear")
-    c = np.array([(bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det])
-    rr = float(r2.mean()) + float(c @ c)
-    return mean, c, float(np.sqrt(rr))
+    bx, by = 0.5 * (g[3] + g[15]), 0.5 * (g[4] + g[16])
+    cx, cy = (bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det
+    radius = np.sqrt((g[5] + g[17]) / n + cx * cx + cy * cy)
+    return cx, cy, radius, det > 1e-12 * (sxx + syy) ** 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -1282,27 +1323,13 @@ def _conic_of(d: np.ndarray, gram: np.ndarray, scale: float) -> tuple[np.ndarray
     return coef, np.abs(qg[:, 0]) / np.maximum(np.hypot(qg[:, 1], qg[:, 2]), 1e-300) * scale
 
 
-def _fit_conic(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
-    """Direct least-squares ellipse (Halir & Flusser 1998) in centred, scaled coordinates.
-
-    Returns (coefficients (6,) of A x^2 + B xy + C y^2 + D x + E y + F in the scaled frame,
-    origin, scale, the points' Sampson distances (mm) |Q(p)| / |grad Q(p)| from the conic).
-    Raises FitError when no ellipse fits (fewer than 5 points, degenerate).
-    """
-    if len(p) < 5:
-        raise FitError(f"a conic needs at least 5 points, got {len(p)}")
-    origin, scale, d, gram = _design(p)
-    coef, dist = _conic_of(d, gram, scale)
-    return coef, origin, scale, dist
-
-
 def _edge_misfit(run: np.ndarray, good: float = 0.0) -> tuple[float, float]:
     """(largest residual, rms) in mm of the better (smaller largest residual) of a circle and an
     ellipse fitted to a run of edge points; (inf, inf) when neither fits.
 
     The ellipse is not tried when the circle's largest residual is at most ``good``, nor through
     fewer than 6 points (five always lie on a conic). Both fits come from one :func:`_design`:
-    the algebraic circle (Kasa, as :func:`_kasa`) solves sums that its Gram matrix holds (the edge
+    the algebraic circle (Kasa, as :func:`_kasa_circles`) solves sums that its Gram matrix holds (the edge
     search runs this ~6 times an edge, and NumPy's per-call overhead was most of its cost).
     """
     n = len(run)
@@ -1329,64 +1356,102 @@ def _edge_misfit(run: np.ndarray, good: float = 0.0) -> tuple[float, float]:
     return best
 
 
-def _edge_misfits(runs: list, goods) -> list[tuple[float, float]]:
-    """:func:`_edge_misfit` of many runs (with their ``goods``) at once: stacked, padded with
-    zero rows, in one pass of NumPy calls whose per-call overhead is paid once (~12 single
-    calls' worth). The values are :func:`_edge_misfit`'s to round-off (sums over the padding,
-    BLAS's products; the eigenvectors are dgeev's)."""
+def _stacked_design(runs: list) -> tuple:
+    """:func:`_design` of many runs at once, padded with zero rows.
+
+    Returns
+    -------
+    valid : (r, N) bool
+    n : (r,) int
+        Points per run.
+    origin : (r, 2) float
+        The runs' means.
+    rel : (r, N, 2) float
+        The points less their origin (mm), zero in the padding.
+    scale : (r,) float
+        Their rms distance from it.
+    d : (r, N, 6) float
+        The design matrices in the coordinates ``rel / scale`` (columns 3 and 4), zero rows in
+        the padding.
+    gram : (r, 6, 6) float
+        ``d^T d`` per run.
+    """
     pad, valid = _padded(runs)
     n = valid.sum(axis=1)
-    rel = np.where(valid[..., None], pad - pad.sum(axis=1)[:, None] / n[:, None, None], 0.0)
+    origin = pad.sum(axis=1) / n[:, None]
+    rel = np.where(valid[..., None], pad - origin[:, None], 0.0)
     scale = np.sqrt(np.einsum("rij,rij->r", rel, rel) / n)
     d = np.empty(valid.shape + (6,))
     q = np.divide(rel, scale[:, None, None], out=d[..., 3:5])
     np.multiply(q, q[..., :1], out=d[..., :2])
     np.multiply(q[..., 1], q[..., 1], out=d[..., 2])
     d[..., 5] = valid
-    gram = np.swapaxes(d, 1, 2) @ d
+    return valid, n, origin, rel, scale, d, np.swapaxes(d, 1, 2) @ d
+
+
+#: Why :func:`_stacked_conics` found no ellipse, by its status code (0: it did).
+_CONIC_FAILURES = (None, "cannot fit a conic: the points are collinear",
+                   "cannot fit a conic: the points are not finite",
+                   "cannot fit a conic: its eigenproblem did not converge",
+                   "the points do not lie on an ellipse")
+
+
+def _stacked_conics(design: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_conic_of` of the runs of a :func:`_stacked_design`, all at once.
+
+    Returns (coefficients (r, 6), unit norm; the points' Sampson distances (r, N) in mm, zero in
+    the padding; status (r,) int, 0 where an ellipse fits, else the index of the reason in
+    ``_CONIC_FAILURES``). The values are :func:`_conic_of`'s to round-off (sums over the padding,
+    BLAS's products; the eigenvectors are dgeev's).
+    """
+    valid, _, _, _, scale, d, gram = design
     g = gram.reshape(-1, 36).T  # g[6 i + j]: the (i, j) entries of all runs
     with np.errstate(divide="ignore", invalid="ignore"):
-        # the circle: centred, |q|^2 = 2 q.c + s splits into the scatter system for c and
-        # s = mean |q|^2
-        sxx, sxy, syy = g[21], g[22], g[28]
-        det = sxx * syy - sxy * sxy
-        bx, by = 0.5 * (g[3] + g[15]), 0.5 * (g[4] + g[16])
-        cx, cy = (bx * syy - by * sxy) / det, (sxx * by - sxy * bx) / det
-        radius = np.sqrt((g[5] + g[17]) / n + cx * cx + cy * cy)
-        res = np.where(valid, np.abs(np.hypot(q[..., 0] - cx[:, None], q[..., 1] - cy[:, None])
-                                     - radius[:, None]), 0.0)
-        circle_ok = det > 1e-12 * (sxx + syy) ** 2  # else (nearly) collinear: no circle
-        cmax = np.where(circle_ok, res.max(axis=1) * scale, np.inf)
-        crms = np.where(circle_ok, np.sqrt(np.einsum("ri,ri->r", res, res) / n) * scale, np.inf)
-        # the ellipse (Halir-Flusser, as _conic_of): T = -S3^-1 S2^T by the adjugate of S3
-        a00, a01, a02, a11, a12, a22 = g[21], g[22], g[23], g[28], g[29], g[35]
-        c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
-        c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
-        det3 = a00 * c00 + a01 * c01 + a02 * c02
-        adj = np.stack([c00, c01, c02, c01, c11, c12, c02, c12, c22], axis=1).reshape(-1, 3, 3)
+        # T = -S3^-1 S2^T by the adjugate of S3
+        adj, det3 = _adjugates(g[21], g[22], g[23], g[28], g[29], g[35])
         tmat = -(adj @ np.swapaxes(gram[:, :3, 3:], 1, 2)) / det3[:, None, None]
         mmat = gram[:, :3, :3] + gram[:, :3, 3:] @ tmat
-    ok = (n >= 6) & (det3 != 0.0) & np.isfinite(mmat).all(axis=(1, 2))
+    finite = np.isfinite(mmat).all(axis=(1, 2))
+    ok = (det3 != 0.0) & finite
     cmat = np.stack([mmat[:, 2] / 2, -mmat[:, 1], mmat[:, 0] / 2], axis=1)
     cmat[~ok] = np.eye(3)  # np.linalg.eig rejects the whole stack for one non-finite matrix
     tmat[~ok] = 0.0
     # C1^-1 M, C1 the ellipse constraint: its eigenvectors (dgeev's, per matrix), real parts
     real = _eigenvectors(cmat).real
+    converged = np.isfinite(real).all(axis=(1, 2))
     cond = 4 * real[:, 0] * real[:, 2] - real[:, 1] ** 2  # a^T C1 a: > 0 for an ellipse
     j = np.argmax(np.where(cond > 0, cond, -1.0), axis=1)
-    rows = np.arange(len(runs))
-    ok &= cond[rows, j] > 0
+    rows = np.arange(len(gram))
     a1 = real[rows, :, j]
     coef = np.concatenate([a1, (tmat @ a1[..., None])[..., 0]], axis=1)
-    coef /= np.linalg.norm(coef, axis=1)[:, None]
-    # Q and its gradient (2 A x + B y + D, B x + 2 C y + E) at the points
-    value = (d @ coef[..., None])[..., 0]
-    a, b, c, dx, dy = (coef[:, k, None] for k in range(5))
-    x, y = q[..., 0], q[..., 1]
-    grad = np.hypot(2 * a * x + b * y + dx, b * x + 2 * c * y + dy)
-    dist = np.where(valid, np.abs(value) / np.maximum(grad, 1e-300), 0.0) * scale[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):  # the rows of runs of < 5 points: junk
+        coef /= np.linalg.norm(coef, axis=1)[:, None]
+        # Q and its gradient (2 A x + B y + D, B x + 2 C y + E) at the points
+        value = (d @ coef[..., None])[..., 0]
+        a, b, c, dx, dy = (coef[:, k, None] for k in range(5))
+        x, y = d[..., 3], d[..., 4]
+        grad = np.hypot(2 * a * x + b * y + dx, b * x + 2 * c * y + dy)
+        dist = np.where(valid, np.abs(value) / np.maximum(grad, 1e-300), 0.0) * scale[:, None]
+    status = np.select([det3 == 0.0, ~finite, ~converged, ~(cond[rows, j] > 0)], [1, 2, 3, 4], 0)
+    return coef, dist, status
+
+
+def _edge_misfits(runs: list, goods) -> list[tuple[float, float]]:
+    """:func:`_edge_misfit` of many runs (with their ``goods``) at once: stacked, padded with
+    zero rows, in one pass of NumPy calls whose per-call overhead is paid once (~12 single
+    calls' worth). The values are :func:`_edge_misfit`'s to round-off (sums over the padding,
+    BLAS's products; the eigenvectors are dgeev's)."""
+    design = _stacked_design(runs)
+    valid, n, _, _, scale, d, gram = design
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx, cy, radius, circle_ok = _kasa_circles(gram.reshape(-1, 36).T, n)
+        res = np.where(valid, np.abs(np.hypot(d[..., 3] - cx[:, None], d[..., 4] - cy[:, None])
+                                     - radius[:, None]), 0.0)
+        cmax = np.where(circle_ok, res.max(axis=1) * scale, np.inf)
+        crms = np.where(circle_ok, np.sqrt(np.einsum("ri,ri->r", res, res) / n) * scale, np.inf)
+    _, dist, status = _stacked_conics(design)
     emax = dist.max(axis=1)
-    ellipse = ok & ~(cmax <= np.asarray(goods)) & (emax < cmax)
+    ellipse = (n >= 6) & (status == 0) & ~(cmax <= np.asarray(goods)) & (emax < cmax)
     emax = np.where(ellipse, emax, cmax)
     erms = np.where(ellipse, np.sqrt(np.einsum("ri,ri->r", dist, dist) / n), crms)
     return list(zip(emax.tolist(), erms.tolist(), strict=True))
@@ -1407,17 +1472,34 @@ def _eigenvectors(a: np.ndarray) -> np.ndarray:
         return out
 
 
-def _ellipse_of(coef: np.ndarray, origin: np.ndarray, scale: float, rms: float) -> Ellipse:
-    a, b, c, d, e, f = coef
-    m2 = np.array([[a, b / 2], [b / 2, c]])
-    centre = np.linalg.solve(2 * m2, -np.array([d, e]))
-    f0 = f + 0.5 * (d * centre[0] + e * centre[1])
-    lam, vec = np.linalg.eigh(m2)
-    if not (np.all(lam * -f0 > 0)):
-        raise FitError("the fitted conic is not a real ellipse")
-    semi = np.sqrt(-f0 / lam) * scale
-    return Ellipse(center=_frozen(origin + centre * scale), axis=_frozen(vec[:, 0].copy()),
-                   a=float(semi[0]), b=float(semi[1]), rms=rms)
+def _fit_ellipses(design: tuple) -> list:
+    """:func:`fit_ellipse` of the runs (of 5 points or more) of a :func:`_stacked_design`, all at
+    once: per run its Ellipse or the FitError it raises."""
+    _, n, origin, _, scale, _, _ = design
+    coef, dist, status = _stacked_conics(design)
+    a, b, c, cd, ce, cf = coef.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # the centre solves [[2A, B], [B, 2C]] x = -(D, E) (Cramer's rule); f0: Q there
+        det = 4 * a * c - b * b
+        x0, y0 = (b * ce - 2 * c * cd) / det, (b * cd - 2 * a * ce) / det
+        f0 = cf + 0.5 * (cd * x0 + ce * y0)
+        m2 = np.stack([a, b / 2, b / 2, c], axis=1).reshape(-1, 2, 2)
+        m2[status != 0] = np.eye(2)  # LAPACK would reject a non-finite matrix
+        lam, vec = np.linalg.eigh(m2)
+        real = (lam * -f0[:, None] > 0).all(axis=1)
+        semi = (np.sqrt(-f0[:, None] / lam) * scale[:, None]).tolist()
+    rms = np.sqrt(np.einsum("ri,ri->r", dist, dist) / n).tolist()
+    centre = origin + np.stack([x0, y0], axis=1) * scale[:, None]
+    out = []
+    for i, why in enumerate(status.tolist()):
+        if why:
+            out.append(FitError(_CONIC_FAILURES[why]))
+        elif not real[i]:
+            out.append(FitError("the fitted conic is not a real ellipse"))
+        else:
+            out.append(Ellipse(center=_frozen(centre[i]), axis=_frozen(vec[i, :, 0].copy()),
+                               a=semi[i][0], b=semi[i][1], rms=rms[i]))
+    return out
 
 
 def fit_ellipse(points) -> Ellipse:
@@ -1450,8 +1532,9 @@ def fit_ellipse(points) -> Ellipse:
     ([3.0, 1.0], 2.5, 1.0)
     """
     p = np.asarray(points, dtype=np.float64)
-    coef, origin, scale, dist = _fit_conic(p)
-    return _ellipse_of(coef, origin, scale, float(np.sqrt(np.dot(dist, dist) / len(dist))))
+    if len(p) < 5:
+        raise FitError(f"a conic needs at least 5 points, got {len(p)}")
+    return _raised(_fit_ellipses(_stacked_design([p]))[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -1626,17 +1709,17 @@ def edge_shape(points) -> Circle | Ellipse:
     on a circle both fits reach the noise (the circle's 2 fewer parameters raise its rms by ~20 %
     for 9 points), while an ellipse of aspect 1.6 leaves a circle residuals of tens of µm.
     """
-    p = np.asarray(points, dtype=np.float64)
-    circle = fit_circle(p)
-    if len(p) < 6:
-        return circle
-    try:
-        ellipse = fit_ellipse(p)
-    except FitError:
-        return circle
-    if circle.rms <= 3.0 * ellipse.rms + 1e-4:
-        return circle
-    return ellipse
+    return _raised(_edge_shapes([_circle_points(points)])[0])
+
+
+def _edge_shapes(runs: list) -> list:
+    """:func:`edge_shape` of many runs of 3 points or more at once, their circles and ellipses
+    stacked: per run its Circle or Ellipse, or the FitError it raises."""
+    design = _stacked_design(runs)
+    return [circle if isinstance(circle, FitError) or len(run) < 6 or isinstance(ellipse, FitError)
+            or circle.rms <= 3.0 * ellipse.rms + 1e-4 else ellipse
+            for run, circle, ellipse in zip(runs, _fit_circles(design), _fit_ellipses(design),
+                                            strict=True)]
 
 
 # --- the section ---------------------------------------------------------------------------------
@@ -2001,9 +2084,8 @@ def _fit_ordered(ordered, t, *, height: float = 0.0, exponent: float = 0.5,
 
 def _fit_ordered_sections(ordered_list, t_list, heights, *, exponent: float = 0.5,
                           tol: Tolerances = DEFAULT_TOLERANCES, leading_edge_near=None) -> list:
-    """``_fit_ordered`` of many sections at once: their edge searches run in lockstep, each
-    round's misfits stacked in one computation (the searches' decisions are those of one
-    section alone).
+    """``_fit_ordered`` of many sections at once (:func:`_split_sections`: the searches'
+    decisions are those of one section alone).
 
     Parameters
     ----------
@@ -2022,23 +2104,17 @@ def _fit_ordered_sections(ordered_list, t_list, heights, *, exponent: float = 0.
         ``_FIT_ERRORS``) it raises; any other exception is raised.
     """
     near = [None] * len(ordered_list) if leading_edge_near is None else list(leading_edge_near)
-    results, jobs, searches = [None] * len(ordered_list), [], []
+    results, jobs = [None] * len(ordered_list), []
     for n, (ordered, t) in enumerate(zip(ordered_list, t_list, strict=True)):
         try:
-            p = _check_section_points(ordered, tol)
+            jobs.append((n, _check_section_points(ordered, tol), np.asarray(t, dtype=np.float64)))
         except _FIT_ERRORS as error:
             results[n] = error
-            continue
-        jobs.append((n, p))
-        searches += _edge_searches(p, np.asarray(t, dtype=np.float64), ())
-    edges = _run_searches(searches)
-    for s, (n, p) in enumerate(jobs):
-        try:
-            results[n] = _split_at(p, [_raised(e) for e in edges[2 * s: 2 * s + 2]],
-                                   height=heights[n], exponent=exponent,
-                                   leading_edge_near=near[n])[0]
-        except _FIT_ERRORS as error:
-            results[n] = error
+    splits = _split_sections([p for _, p, _ in jobs], [t for _, _, t in jobs], [()] * len(jobs),
+                             heights=[heights[n] for n, _, _ in jobs], exponent=exponent,
+                             leading_edge_near=[near[n] for n, _, _ in jobs])
+    for (n, _, _), split in zip(jobs, splits, strict=True):
+        results[n] = split if isinstance(split, Exception) else split[0]
     return results
 
 
@@ -2058,25 +2134,6 @@ def _best_edge(ordered: np.ndarray, tip: int, gaps, allowed):
     return best
 
 
-def _edge_shape_or_none(points) -> Circle | Ellipse | None:
-    """:func:`edge_shape`, or None where no conic fits (an edge probed with 3 points all but in
-    a line: the split goes on without its radius)."""
-    try:
-        return edge_shape(points)
-    except FitError:
-        return None
-
-
-def _edge_radius(ordered: np.ndarray, edge: Edge, shape=None) -> float | None:
-    if not edge.sampled:
-        return None
-    if shape is None:
-        shape = _edge_shape_or_none(ordered[edge.indices(len(ordered))])
-    if shape is None:
-        return None
-    return shape.radius if isinstance(shape, Circle) else _across(shape, ordered[edge.tip % len(ordered)])
-
-
 #: Key of the curve's distinct knots (over two periods) in a Section's cache.
 _KNOTS_KEY = ("distinct knots",)
 #: Key of an edge's conic in a Section's cache (``features`` reads it): a tuple, never a part name.
@@ -2089,9 +2146,50 @@ def _split(ordered: np.ndarray, t: np.ndarray, *, height: float, exponent: float
 
     Returns the section and the shift: ``section.points[i] == ordered[(i + shift) % m]``.
     """
-    edges = [_raised(e) for e in _run_searches(_edge_searches(ordered, t, gaps))]
-    return _split_at(ordered, edges, height=height, exponent=exponent,
-                     leading_edge_near=leading_edge_near)
+    return _raised(_split_sections([ordered], [t], [gaps], heights=[height], exponent=exponent,
+                                   leading_edge_near=[leading_edge_near])[0])
+
+
+def _split_sections(ordered_list: list, t_list: list, gaps_list: list, *, heights, exponent: float,
+                    leading_edge_near) -> list:
+    """:func:`_split` of many sections at once: their edge searches run in lockstep, each
+    round's misfits stacked (:func:`_run_searches`), and the shapes of all their edges are
+    fitted together (:func:`_edge_shapes`).
+
+    Parameters
+    ----------
+    ordered_list, t_list, gaps_list : sequences
+        Per section, :func:`_split`'s ``ordered``, ``t`` and ``gaps``.
+    heights, leading_edge_near : sequences
+        Per section, :func:`_split`'s ``height`` and ``leading_edge_near``.
+    exponent : float
+
+    Returns
+    -------
+    list
+        Per section, the (Section, shift) :func:`_split` returns or the exception (one of
+        ``_FIT_ERRORS``) it raises.
+    """
+    found = _run_searches([search for ordered, t, gaps in zip(ordered_list, t_list, gaps_list, strict=True)
+                           for search in _edge_searches(ordered, t, gaps)])
+    pairs = [found[2 * s: 2 * s + 2] for s in range(len(ordered_list))]
+    runs = [(s, k, ordered[e.indices(len(ordered))])
+            for s, (ordered, edges) in enumerate(zip(ordered_list, pairs, strict=True))
+            if not any(isinstance(e, Exception) for e in edges)
+            for k, e in enumerate(edges) if e.sampled]
+    # an edge probed with 3 points all but in a line has no conic: its split goes on without
+    shapes = {(s, k): None if isinstance(shape, FitError) else shape
+              for (s, k, _), shape in zip(runs, _edge_shapes([r for _, _, r in runs]) if runs else [],
+                                          strict=True)}
+    results = []
+    for s, (ordered, edges) in enumerate(zip(ordered_list, pairs, strict=True)):
+        try:
+            results.append(_split_at(ordered, [_raised(e) for e in edges],
+                                     [shapes.get((s, k)) for k in range(2)], height=heights[s],
+                                     exponent=exponent, leading_edge_near=leading_edge_near[s]))
+        except _FIT_ERRORS as error:
+            results.append(error)
+    return results
 
 
 def _edge_searches(ordered: np.ndarray, t: np.ndarray, gaps) -> list:
@@ -2103,13 +2201,14 @@ def _edge_searches(ordered: np.ndarray, t: np.ndarray, gaps) -> list:
     return [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
 
 
-def _split_at(ordered: np.ndarray, edges: list, *, height: float, exponent: float,
+def _split_at(ordered: np.ndarray, edges: list, shapes: list, *, height: float, exponent: float,
               leading_edge_near=None) -> tuple[Section, int]:
     """:func:`_split` of ordered points whose two edges (the results of ``_edge_searches``)
-    are found."""
+    are found, with their shapes (:func:`edge_shape`; None for an edge not sampled or that no
+    conic fits)."""
     m = len(ordered)
-    shapes = [_edge_shape_or_none(ordered[e.indices(m)]) if e.sampled else None for e in edges]
-    radii = [_edge_radius(ordered, e, shape) for e, shape in zip(edges, shapes, strict=True)]
+    radii = [None if shape is None else shape.radius if isinstance(shape, Circle)
+             else _across(shape, ordered[e.tip % m]) for e, shape in zip(edges, shapes, strict=True)]
     if leading_edge_near is not None:
         near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
         le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - near) for e in edges]))
@@ -2136,7 +2235,7 @@ def _split_at(ordered: np.ndarray, edges: list, *, height: float, exponent: floa
     section = Section(curve=curve, joins=joins,
                       part_names=(LEADING_EDGE, side_a, TRAILING_EDGE, side_b),
                       height=height, points=ordered, u=u, join_index=join_index)
-    # The edge parts' points are these runs: their conics, fitted here to pick the leading edge,
+    # The edge parts' points are these runs: their conics, which picked the leading edge,
     # are the features' too (``features`` fits the curve at the same points, equal to ~1e-14).
     for name, shape in ((LEADING_EDGE, shapes[le]), (TRAILING_EDGE, shapes[1 - le])):
         if shape is not None:
