@@ -121,7 +121,8 @@ def _timed_repair(measurement):
     wrapped = []
     for name, stage in (("fit_section", "interpolate"), ("section_features", "features"),
                         ("point_features", "features"), ("_point_features", "features"),
-                        ("_section_features", "features"), ("_fit_ordered", "interpolate"),
+                        ("_section_features", "features"), ("sections_features", "features"),
+                        ("_fit_ordered", "interpolate"), ("_fit_ordered_sections", "interpolate"),
                         ("register", "register"),
                         ("deform", "deform"), ("crowded_knots", "deform"),
                         ("insert_knots", "deform"), ("_band_prior", "prior"),
