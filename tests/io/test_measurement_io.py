@@ -435,7 +435,12 @@ BAD_FILES = {
     ),
     "too few points": (
         lambda L: [*L[:2], *L[2 : 2 + 5], *L[2 + N_RING :]],
-        "section 1: only 5 points (lines 3, 4, 5, 6, 7); a section needs at least 8",
+        "section 1: only 5 points (lines 3, 4, 5, 6, 7); a section needs at least 10",
+    ),
+    # 9 passed the reader once and then failed in the fit, naming neither file nor section
+    "too few points for the fit": (
+        lambda L: [*L[:2], *L[2 : 2 + 9], *L[2 + N_RING :]],
+        "section 1: only 9 points (lines 3, 4, 5, 6, 7, 8, 9, 10, 11); a section needs at least 10",
     ),
     "duplicate point": (
         lambda L: _replace(L, L5, L[L3 - 1]),

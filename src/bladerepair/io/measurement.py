@@ -41,7 +41,7 @@ from scipy.spatial import cKDTree
 from bladerepair._arrays import frozen as _frozen
 from bladerepair.errors import InputError
 from bladerepair.io.atomic import atomic_write
-from bladerepair.section import Frame
+from bladerepair.section import MIN_SECTION_POINTS, Frame
 from bladerepair.tolerances import Tolerances
 
 __all__ = [
@@ -60,11 +60,11 @@ __all__ = [
     "write_measurements",
 ]
 
-#: Fewest points of one section. The closed section is four quintic parts (leading edge, suction
-#: side, trailing edge, pressure side) that meet at four joins, each join a measured point. A part
-#: needs at least 3 points (its two joins and one between) to be a curve of its own rather than a
-#: straight span fixed by the end conditions alone: 4 joins + 4 inner points = 8.
-MIN_POINTS_PER_SECTION = 8
+#: Fewest points of one section: what the section fit needs (``section.MIN_SECTION_POINTS``). The
+#: closed section is four quintic parts (leading edge, suction side, trailing edge, pressure side)
+#: that meet at four joins, each join a measured point; each edge arc needs 3 points for its
+#: circle or ellipse, each side 2 more between the joins: 3 + 3 + 2 + 2 = 10.
+MIN_POINTS_PER_SECTION = MIN_SECTION_POINTS
 
 #: Largest accepted |coordinate| (mm). Any blade and CMM fits within a kilometre; beyond that a value
 #: is a unit or export error, and squaring it in later stages could overflow.
@@ -911,12 +911,12 @@ def read_measurements(
     --------
     >>> import pathlib, tempfile
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "m.csv"
-    >>> t = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-    >>> ring = np.c_[np.cos(t), np.sin(t), np.zeros(8)]
-    >>> write_measurements(path, np.repeat([1, 2], 8), np.r_[ring, ring + [0, 0, 5]])
+    >>> t = np.linspace(0, 2 * np.pi, 10, endpoint=False)
+    >>> ring = np.c_[np.cos(t), np.sin(t), np.zeros(10)]
+    >>> write_measurements(path, np.repeat([1, 2], 10), np.r_[ring, ring + [0, 0, 5]])
     >>> m = read_measurements(path)
     >>> m.section_ids.tolist(), m.heights.tolist(), int(m.rows[1][0])
-    ([1, 2], [0.0, 5.0], 10)
+    ([1, 2], [0.0, 5.0], 12)
     """
     axis = parse_axis(stack_axis)
     frame = Frame.from_axis(axis)
@@ -1006,8 +1006,9 @@ def _assemble(
             f"{label}: section {section_ids[s]}: only {m} point{'s' if m != 1 else ''} "
             f"(line{'s' if m != 1 else ''} {_line_list(lines[groups[s]])}); a section needs at least "
             f"{MIN_POINTS_PER_SECTION}: it is four quintic parts (leading edge, suction side, trailing edge, "
-            "pressure side) of at least 3 points each, the two joins it shares with its neighbours and one "
-            "between, so 4 joins + 4 = 8 round the closed section; measure more points on it"
+            "pressure side), each edge arc of at least 3 points for its circle or ellipse and each side of "
+            "2 more between the joins, so 3 + 3 + 2 + 2 = 10 round the closed section; measure more "
+            "points on it"
         )
 
     # duplicate points: nearest neighbour within the section. The section index as a fourth

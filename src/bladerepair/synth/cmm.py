@@ -24,6 +24,7 @@ import numpy as np
 from bladerepair._arrays import frozen_copy as _ro
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import InputError
+from bladerepair.section import MIN_SECTION_POINTS
 from bladerepair.synth.blade import PART_NAMES, SyntheticBlade, SyntheticSection, preset
 from bladerepair.synth.defect import Defect, DefectSide
 
@@ -357,10 +358,10 @@ def measure(
         defective = defect is not None and defect.applies(section.height, int(sid))
         keep = ~defect.mask(section, s) if defective else np.ones(s.size, bool)
         any_defect |= defective
-        if keep.sum() < 8:
+        if keep.sum() < MIN_SECTION_POINTS:
             what = "the defect leaves" if defective else "the point counts give"
-            raise InputError(f"{what} {int(keep.sum())} points on section {int(sid)} (at least 8 "
-                             "are needed); use more points per part"
+            raise InputError(f"{what} {int(keep.sum())} points on section {int(sid)} (at least "
+                             f"{MIN_SECTION_POINTS} are needed); use more points per part"
                              + (" or a narrower defect" if defective else ""))
         s, k, eps = s[keep], k[keep], eps[keep]
         rows["id"].append(np.full(s.size, int(sid)))
