@@ -308,3 +308,42 @@ def test_the_report_names_the_sections_judged_against_their_own_points_only():
                                                                   *m.rows[5:])))
     assert report.untested_sections == (5,)
     assert report.in_section_only == (1, 2, 9, 10)
+
+
+def _blade_with(name: str, change):
+    """8 intact sections of a preset, 25 points a part; ``change(points, rows)`` rewrites the
+    points of section 4 (ids 1-8)."""
+    blade = preset(name)
+    sim = measure(blade, blade.heights(8), points_per_part=25, noise=NOISE, rng=4)
+    pts = sim.points.copy()
+    change(pts, sim.rows(4))
+    return _as_measurement(sim, pts)
+
+
+def _circle(pts, rows):
+    # another part's section: a 5 mm circle at the same height
+    t = np.linspace(0, 2 * np.pi, len(rows), endpoint=False)
+    pts[rows, 0], pts[rows, 1] = 5 * np.cos(t), 5 * np.sin(t)
+
+
+def _shifted(pts, rows):
+    # a wrong height or a slipped fixture: the whole section 1 mm off in x
+    pts[rows, 0] += 1.0
+
+
+@pytest.mark.parametrize("name", ["compressor", "fan"])
+@pytest.mark.parametrize("change", [_circle, _shifted])
+def test_a_section_unlike_its_neighbours_is_named_and_spares_theirs(name, change):
+    report = find_outliers(_blade_with(name, change))
+    assert [m.section_id for m in report.mismatched] == [4]
+    # its neighbours' points are not flagged for the deviation it causes in their predictions
+    assert not [o for o in report.outliers if o.section_id != 4]
+    m = report.mismatched[0]
+    assert m.largest > 0.5 and "section 4: its outline does not fit" in m.describe("blade.csv")
+    assert report.to_dict()["mismatched_sections"][0]["section"] == 4
+
+
+def test_clean_blades_have_no_mismatched_section():
+    for name in ("compressor", "turbine", "fan"):
+        report = find_outliers(_blade_with(name, lambda pts, rows: None))
+        assert report.mismatched == ()

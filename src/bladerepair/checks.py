@@ -304,6 +304,8 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
     if units is not None:
         warn(units)
     report = find_outliers(measurement)
+    for m in report.mismatched:
+        warn(m.describe(label))
     for o in report.outliers:
         if drop_outliers:
             warn(o.describe(label, dropped=True))

@@ -98,6 +98,20 @@ predictor is good, hence the regular windows and the allowances.
    edge point (10 sections, seed 2), and so is the section below it by step 5 when it is the
    second last (40 sections, seed 1).
 
+8. **A section unlike its neighbours** (another part's section, one measured on one side only,
+   a wrong section id or height): its curve bends the adjacent sections' predictions by 2/3 of
+   its offset, so their points look like outliers by the hundred. A run of sections whose points
+   deviate from the cross-section prediction by a median of more than :data:`MISMATCH_RATIO`
+   thresholds names one section (:class:`Mismatch`, a warning of the input checks): the one
+   within two of the run whose area and centroid are farthest from the cubic in height through
+   the 2 + 2 sections around it (linear in the sections, so a neighbour's residual is 2/3 of the
+   culprit's; the point deviations are not used for this, as the samples' correspondence fails
+   on a shape far from the blade's). The cross-section stage then flags nothing within three
+   sections of it. Measured: a section replaced by a 5 mm circle or shifted by 1 mm (compressor,
+   fan) and one measured on one side only (12 points) are named; no section of the equivalence
+   cases (3 presets, 8-40 sections, damaged) is (largest median ratio 0.81), and the bench's
+   counts below are unchanged.
+
 Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
 12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
 with a defect on either side, 21 and 40 points a side with the positions jittered by 0, 25 % and
@@ -192,11 +206,13 @@ __all__ = [
     "CROSS_SECTIONS",
     "IRREGULAR_ALLOWANCE",
     "MEASURED",
+    "MISMATCH_RATIO",
     "MODEL_FACTOR",
     "NOISE_FACTOR",
     "SPACING_RATIO",
     "SUSPECT_FRACTION",
     "Outlier",
+    "Mismatch",
     "OutlierReport",
     "SectionDeviations",
     "find_outliers",
@@ -255,6 +271,14 @@ CROSS_EXPLAINS = 2.0 / 3.0
 #: An in-section flag is cleared when the point's cross-section deviation is under this many
 #: ``absolute`` (step 7).
 CROSS_CLEARS = 0.5
+
+#: A section whose points deviate from the other sections' prediction (step 5) by a median of
+#: this many thresholds, and by no less than its adjacent sections' points, does not match its
+#: neighbours as a whole (step 8). Measured (median ratio): clean and damaged blades of the
+#: equivalence cases (3 presets, 8-40 sections) at most 0.81, a leading-edge band of the fan; a
+#: section replaced by a 5 mm circle 55 and by 12 points of one side 172, its neighbours 2-4 (its
+#: weight in their predictions is 2/3).
+MISMATCH_RATIO = 10.0
 
 #: Samples on either side of a place that a covering section's samples must cover too (step 6).
 _FALLBACK_MARGIN = 3
@@ -756,6 +780,41 @@ class Outlier:
 
 
 @dataclass(frozen=True, slots=True)
+class Mismatch:
+    """A section unlike its neighbours (step 8, :data:`MISMATCH_RATIO`).
+
+    Attributes
+    ----------
+    section_id : int
+    area_change : float
+        Its outline's area relative to what the sections around it predict, less 1.
+    centroid_offset : float
+        Its centroid's distance (mm) from the predicted one.
+    largest : float
+        The largest deviation (mm) of the points near it from the other sections' prediction.
+    """
+
+    section_id: int
+    area_change: float
+    centroid_offset: float
+    largest: float
+
+    def describe(self, label: str) -> str:
+        """One line for a person: ``<file>: section <id>: ...``."""
+        return (f"{label}: section {self.section_id}: its outline does not fit between the "
+                f"sections around it (area {100 * self.area_change:+.0f} %, centroid "
+                f"{self.centroid_offset:.2f} mm off what they predict; points near it up to "
+                f"{self.largest:.3f} mm from the shape through it): is it a section of this "
+                "blade, measured all round, with the right section id and height? Check it; the "
+                "outlier test leaves the sections next to it to their own points")
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {"section": self.section_id, "area_change": self.area_change,
+                "centroid_offset": self.centroid_offset, "largest": self.largest}
+
+
+@dataclass(frozen=True, slots=True)
 class OutlierReport:
     """The outliers of a measurement.
 
@@ -776,6 +835,8 @@ class OutlierReport:
         :data:`CROSS_SECTIONS` measured sections on either side (the first two and the last two,
         a band at the root or tip) there is no cross-section prediction (steps 5-6). An outlier
         at an edge or an edge/side join of these is found far less often (module notes).
+    mismatched : tuple of Mismatch
+        Sections unlike their neighbours as a whole (step 8).
     """
 
     outliers: tuple
@@ -784,6 +845,7 @@ class OutlierReport:
     n_tested: int
     untested_sections: tuple = ()
     in_section_only: tuple = ()
+    mismatched: tuple = ()
 
     @property
     def rows(self) -> tuple:
@@ -795,6 +857,7 @@ class OutlierReport:
         return {"noise": self.noise, "n_points": self.n_points, "n_tested": self.n_tested,
                 "untested_sections": list(self.untested_sections),
                 "in_section_only": list(self.in_section_only),
+                "mismatched_sections": [x.to_dict() for x in self.mismatched],
                 "outliers": [o.to_dict() for o in self.outliers]}
 
 
@@ -1274,6 +1337,57 @@ def _cross_flags(cross, own, inside):
     return [None if c is None else next(parts) for c in cross]
 
 
+def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float]]:
+    """Step 8: the sections unlike their neighbours. A run of adjacent sections whose points
+    deviate from the cross-section prediction (``cross``, :func:`_cross_deviations`) by a median
+    of more than :data:`MISMATCH_RATIO` thresholds has one near it: a section whose curve is far
+    from its neighbours' bends their predictions (by 2/3 of its offset), and its own points may
+    be right (a section measured on one side only) or, where its shape is far from theirs, less
+    off than a neighbour's (the samples' correspondence fails). So the culprit, within
+    :data:`CROSS_SECTIONS` of the run, is the section whose area and centroid (over the
+    sections' median size and its square) are farthest from the cubic in height through the
+    2 + 2 sections around it: measures linear in the sections, which need no correspondence. Returns per run
+    (index into ``prepared``, its area's relative and its centroid's offset (mm) from that
+    prediction, the run's largest |deviation| (mm))."""
+    n = len(cross)
+    ratio = np.zeros(n)
+    for k, c in enumerate(cross):
+        if c is not None and np.isfinite(c[1]).sum() > _WINDOW:
+            ok = np.isfinite(c[1])
+            ratio[k] = float(np.median(np.abs(c[0][ok]) / c[1][ok]))
+    high = np.flatnonzero(ratio > MISMATCH_RATIO)
+    runs = [r for r in np.split(high, np.flatnonzero(np.diff(high) > 1) + 1) if r.size]
+    if not runs:
+        return []
+    # area and centroid of each ordered polygon (shoelace)
+    shape = np.zeros((n, 3))
+    for k, (_, _, q, _) in enumerate(prepared):
+        x, y = q[:, 0], q[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        w = x * yn - xn * y
+        area = 0.5 * w.sum()
+        shape[k] = (area, ((x + xn) * w).sum() / (6 * area), ((y + yn) * w).sum() / (6 * area))
+    size = float(np.median([np.ptp(q, axis=0).max() for _, _, q, _ in prepared]))
+    out = []
+    for run in runs:
+        # the run's most deviating section, unless one with 2 + 2 sections around it (an
+        # interpolation: an end's extrapolation magnifies its neighbour's offset) stands out
+        best = (0.0, int(run[np.argmax(ratio[run])]), np.nan, np.nan)
+        for k in range(max(int(run[0]) - CROSS_SECTIONS, CROSS_SECTIONS),
+                       min(int(run[-1]) + CROSS_SECTIONS + 1, n - CROSS_SECTIONS)):
+            around = np.r_[k - CROSS_SECTIONS:k, k + 1:k + CROSS_SECTIONS + 1]
+            predicted = _lagrange(heights[around][None, :], heights[[k]])[0] @ shape[around]
+            area_change = shape[k, 0] / predicted[0] - 1.0
+            offset = float(np.linalg.norm(shape[k, 1:] - predicted[1:]))
+            # absolute (a neighbour's residual is then 2/3 of the culprit's), scale-free
+            score = np.hypot((shape[k, 0] - predicted[0]) / size**2, offset / size)
+            if score > best[0]:
+                best = (score, k, float(area_change), offset)
+        largest = max(float(np.max(np.abs(cross[k][0][np.isfinite(cross[k][1])]))) for k in run)
+        out.append((best[1], best[2], best[3], largest))
+    return out
+
+
 def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                   noise: float | None = None) -> OutlierReport:
     """Find the gross outliers of every section of a measurement.
@@ -1349,26 +1463,33 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         cross, own = _cross_deviations(prepared, heights, curves, sigma, absolute)
     inside = np.where(d.testable, np.abs(d.deviation) / threshold, 0.0)
     extras = _cross_flags(cross, own, [inside[a:b] for a, b in bounds])
+    # step 8: a section unlike its neighbours bends their predictions (by 2/3 of its offset), so
+    # near it the cross-section stage flags nothing
+    mismatched = _mismatched(cross, prepared, heights)
+    unreliable = {k for m in mismatched
+                  for k in range(m[0] - CROSS_SECTIONS - 1, m[0] + CROSS_SECTIONS + 2)}
     outliers = []
-    for (s, order, *_), (a, b), flag, c, extra in zip(prepared, bounds, flags, cross, extras,
-                                                       strict=True):
+    for k, ((s, order, *_), (a, b), flag, c, extra) in enumerate(zip(prepared, bounds, flags, cross,
+                                                                     extras, strict=True)):
         deviation, limit = d.deviation[a:b], threshold[a:b]
-        if extra is not None:
+        if extra is not None and k not in unreliable:
             deviation = np.where(flag, deviation, c[0])
             limit = np.where(flag, limit, c[1])
             flag = flag | extra
-        for k in np.flatnonzero(flag):
-            index = int(order[k])
+        for i in np.flatnonzero(flag):
+            index = int(order[i])
             outliers.append(Outlier(
                 section_id=int(measurement.section_ids[s]), index=index,
-                row=int(measurement.rows[s][index]), deviation=float(deviation[k]),
-                threshold=float(limit[k])))
+                row=int(measurement.rows[s][index]), deviation=float(deviation[i]),
+                threshold=float(limit[i])))
     outliers.sort(key=lambda o: o.row)
     alone = tuple(int(measurement.section_ids[s]) for (s, *_), c in zip(prepared, cross,
                                                                           strict=True) if c is None)
     return OutlierReport(outliers=tuple(outliers), noise=sigma,
                          n_points=int(measurement.n_points), n_tested=n_tested,
-                         untested_sections=tuple(untested), in_section_only=alone)
+                         untested_sections=tuple(untested), in_section_only=alone,
+                         mismatched=tuple(Mismatch(int(measurement.section_ids[prepared[k][0]]), *x)
+                                          for k, *x in mismatched))
 
 
 def without_outliers(measurement, report: OutlierReport):
