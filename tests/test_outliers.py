@@ -310,13 +310,13 @@ def test_the_report_names_the_sections_judged_against_their_own_points_only():
     assert report.in_section_only == (1, 2, 9, 10)
 
 
-def _blade_with(name: str, change):
+def _blade_with(name: str, change, section: int = 4):
     """8 intact sections of a preset, 25 points a part; ``change(points, rows)`` rewrites the
-    points of section 4 (ids 1-8)."""
+    points of one section (ids 1-8)."""
     blade = preset(name)
     sim = measure(blade, blade.heights(8), points_per_part=25, noise=NOISE, rng=4)
     pts = sim.points.copy()
-    change(pts, sim.rows(4))
+    change(pts, sim.rows(section))
     return _as_measurement(sim, pts)
 
 
@@ -331,16 +331,24 @@ def _shifted(pts, rows):
     pts[rows, 0] += 1.0
 
 
+def _flattened(pts, rows):
+    # a section squashed flat across its chord (a unit or export slip in one coordinate)
+    y = pts[rows, 1]
+    pts[rows, 1] = y.mean() + 1e-3 * (y - y.mean())
+
+
 @pytest.mark.parametrize("name", ["compressor", "fan"])
-@pytest.mark.parametrize("change", [_circle, _shifted])
-def test_a_section_unlike_its_neighbours_is_named_and_spares_theirs(name, change):
-    report = find_outliers(_blade_with(name, change))
-    assert [m.section_id for m in report.mismatched] == [4]
+@pytest.mark.parametrize(("change", "section"), [(_circle, 4), (_shifted, 4), (_flattened, 2)])
+def test_a_section_unlike_its_neighbours_is_named_and_spares_theirs(name, change, section):
+    # the second section has no 2 + 2 sections around it: it is named all the same
+    report = find_outliers(_blade_with(name, change, section))
+    assert [m.section_id for m in report.mismatched] == [section]
     # its neighbours' points are not flagged for the deviation it causes in their predictions
-    assert not [o for o in report.outliers if o.section_id != 4]
+    assert not [o for o in report.outliers if o.section_id != section]
     m = report.mismatched[0]
-    assert m.largest > 0.5 and "section 4: its outline does not fit" in m.describe("blade.csv")
-    assert report.to_dict()["mismatched_sections"][0]["section"] == 4
+    assert m.largest > 0.5
+    assert f"section {section}: its outline does not fit" in m.describe("blade.csv")
+    assert report.to_dict()["mismatched_sections"][0]["section"] == section
 
 
 def test_clean_blades_have_no_mismatched_section():

@@ -103,10 +103,10 @@ predictor is good, hence the regular windows and the allowances.
    its offset, so their points look like outliers by the hundred. A run of sections whose points
    deviate from the cross-section prediction by a median of more than :data:`MISMATCH_RATIO`
    thresholds names one section (:class:`Mismatch`, a warning of the input checks): the one
-   within two of the run whose area and centroid are farthest from the cubic in height through
-   the 2 + 2 sections around it (linear in the sections, so a neighbour's residual is 2/3 of the
-   culprit's; the point deviations are not used for this, as the samples' correspondence fails
-   on a shape far from the blade's). The cross-section stage then flags nothing within three
+   within two of the run that, left out, leaves the others there consistent in area and
+   centroid, each against the cubic in height through its 4 nearest other sections (linear in
+   the sections; the point deviations are not used for this, as the samples' correspondence
+   fails on a shape far from the blade's, and the culprit may be an end section). The cross-section stage then flags nothing within three
    sections of it. Measured: a section replaced by a 5 mm circle or shifted by 1 mm (compressor,
    fan) and one measured on one side only (12 points) are named; no section of the equivalence
    cases (3 presets, 8-40 sections, damaged) is (largest median ratio 0.81), and the bench's
@@ -1344,11 +1344,12 @@ def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float
     from its neighbours' bends their predictions (by 2/3 of its offset), and its own points may
     be right (a section measured on one side only) or, where its shape is far from theirs, less
     off than a neighbour's (the samples' correspondence fails). So the culprit, within
-    :data:`CROSS_SECTIONS` of the run, is the section whose area and centroid (over the
-    sections' median size and its square) are farthest from the cubic in height through the
-    2 + 2 sections around it: measures linear in the sections, which need no correspondence. Returns per run
-    (index into ``prepared``, its area's relative and its centroid's offset (mm) from that
-    prediction, the run's largest |deviation| (mm))."""
+    :data:`CROSS_SECTIONS` of the run, is the section that, left out, leaves the others there
+    consistent: each section's area and centroid (over the sections' median size and its
+    square) against the cubic in height through its 4 nearest other sections, measures linear
+    in the sections that need no correspondence. Returns per run (index into ``prepared``, its
+    area's relative and its centroid's offset (mm) from that prediction, the run's largest
+    |deviation| (mm))."""
     n = len(cross)
     ratio = np.zeros(n)
     for k, c in enumerate(cross):
@@ -1368,23 +1369,26 @@ def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float
         area = 0.5 * w.sum()
         shape[k] = (area, ((x + xn) * w).sum() / (6 * area), ((y + yn) * w).sum() / (6 * area))
     size = float(np.median([np.ptp(q, axis=0).max() for _, _, q, _ in prepared]))
+    unit = np.array([size * size, size, size])
+
+    def predicted(j: int, without: int) -> np.ndarray:
+        """Section j's shape from the 4 sections nearest it (2 + 2 where there are), not
+        ``without``."""
+        near = sorted(sorted((i for i in range(n) if i not in (j, without)),
+                             key=lambda i: (abs(i - j), i))[:4])
+        return _lagrange(heights[near][None, :], heights[[j]])[0] @ shape[near]
+
     out = []
     for run in runs:
-        # the run's most deviating section, unless one with 2 + 2 sections around it (an
-        # interpolation: an end's extrapolation magnifies its neighbour's offset) stands out
-        best = (0.0, int(run[np.argmax(ratio[run])]), np.nan, np.nan)
-        for k in range(max(int(run[0]) - CROSS_SECTIONS, CROSS_SECTIONS),
-                       min(int(run[-1]) + CROSS_SECTIONS + 1, n - CROSS_SECTIONS)):
-            around = np.r_[k - CROSS_SECTIONS:k, k + 1:k + CROSS_SECTIONS + 1]
-            predicted = _lagrange(heights[around][None, :], heights[[k]])[0] @ shape[around]
-            area_change = shape[k, 0] / predicted[0] - 1.0
-            offset = float(np.linalg.norm(shape[k, 1:] - predicted[1:]))
-            # absolute (a neighbour's residual is then 2/3 of the culprit's), scale-free
-            score = np.hypot((shape[k, 0] - predicted[0]) / size**2, offset / size)
-            if score > best[0]:
-                best = (score, k, float(area_change), offset)
-        largest = max(float(np.max(np.abs(cross[k][0][np.isfinite(cross[k][1])]))) for k in run)
-        out.append((best[1], best[2], best[3], largest))
+        reach = range(max(int(run[0]) - CROSS_SECTIONS, 0),
+                      min(int(run[-1]) + CROSS_SECTIONS + 1, n))
+        left_out = [sum(float(np.linalg.norm((shape[j] - predicted(j, k)) / unit))
+                        for j in reach if j != k) for k in reach]
+        k = reach[int(np.argmin(left_out))]
+        expected = predicted(k, k)
+        largest = max(float(np.max(np.abs(cross[r][0][np.isfinite(cross[r][1])]))) for r in run)
+        out.append((k, float(shape[k, 0] / expected[0] - 1.0),
+                    float(np.linalg.norm(shape[k, 1:] - expected[1:])), largest))
     return out
 
 
