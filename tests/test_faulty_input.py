@@ -178,8 +178,7 @@ def test_the_crossing_sweep_misses_no_crossing_pair():
     # curve_crossing decides by a sweep over the edges' extents: its candidates must hold every
     # pair that crosses (all pairs tested), on scattered polygons, with ties and axis-parallel
     # edges too, and leave few on a blade's polygon
-    from bladerepair.checks import _overlapping_pairs
-    from bladerepair.section import _crossing_pairs, fit_section
+    from bladerepair.section import _crossing_pairs, _overlapping_pairs, fit_section
 
     sim = _intact(2)
     curve = fit_section(sim.points[sim.rows(sim.section_ids[0])][:, :2]).curve

@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.io.measurement import InputWarning
 from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
-from bladerepair.section import _as_points2, _crossing_pairs, _order, find_gaps
+from bladerepair.section import _as_points2, _crossing_pairs, _order, _overlapping_pairs, find_gaps
 
 __all__ = [
     "INCH_CHORD",
@@ -319,33 +319,6 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
                          dropped=bool(drop_outliers and report.outliers),
                          chord=chord)
     return measurement, checks
-
-
-def _overlapping_pairs(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (i, j) of the closed polygon's edges p[i] -> q[i] that may cross properly (a
-    superset of those that do): along the longer axis, one edge starts before the other ends
-    (taken in the order of their starts), and their ranges across it overlap.
-
-    A proper crossing is inside both edges: inside both open ranges along the axis, or, for an
-    edge perpendicular to it, at its place inside the other's open range; so no such pair is
-    missed, and consecutive edges of a stretch monotone along the axis (they only touch) are no
-    candidates. A blade section's polygon (two such stretches, nose to nose) leaves a few pairs
-    at the noses. A sweep, vectorised.
-    """
-    along = int(np.ptp(p[:, 1]) > np.ptp(p[:, 0]))
-    lo, hi = np.minimum(p[:, along], q[:, along]), np.maximum(p[:, along], q[:, along])
-    order = np.argsort(lo, kind="stable")  # timsort: a merge of the few monotone stretches
-    lo_sorted = lo[order]
-    start = np.arange(1, len(lo) + 1)  # each edge pairs with the next ones starting before its end
-    # (none for an edge perpendicular to the axis where the next ones start)
-    count = np.maximum(np.searchsorted(lo_sorted, hi[order], side="left") - start, 0)
-    a = np.repeat(np.arange(len(lo)), count)
-    b = np.arange(len(a)) + np.repeat(start - (np.cumsum(count) - count), count)
-    i, j = order[a], order[b]
-    y_lo = np.minimum(p[:, 1 - along], q[:, 1 - along])
-    y_hi = np.maximum(p[:, 1 - along], q[:, 1 - along])
-    keep = (y_lo[i] <= y_hi[j]) & (y_lo[j] <= y_hi[i])
-    return i[keep], j[keep]
 
 
 def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:

@@ -618,29 +618,45 @@ def _crossings(p: np.ndarray, skip=()) -> list[tuple[int, int]]:
 
 def _crosses(ordered: np.ndarray, sizes: np.ndarray, gap: np.ndarray) -> np.ndarray:
     """(S,) bool: whether ``_crossings`` finds a crossing in each of S padded ordered polygons
-    (S, M, 2), the steps where ``gap`` (S, M) left out.
+    (S, M, 2), the steps where ``gap`` (S, M) left out. The candidates are the edge pairs whose
+    extents overlap (:func:`_overlapping_pairs`, a few per section), a superset of the crossing
+    pairs as ``_crossings``'s are: the same answers."""
+    out = np.zeros(len(sizes), bool)
+    for s, m in enumerate(sizes.tolist()):
+        p = ordered[s, :m]
+        q = np.roll(p, -1, axis=0)
+        idx = np.flatnonzero(~gap[s, :m])
+        if idx.size >= 3:  # _crossings's fewest edges
+            a, b = _overlapping_pairs(p[idx], q[idx])
+            out[s] = _crossing_pairs(p, q, idx[a], idx[b])[2].any()
+    return out
 
-    The candidates are ``_crossings``'s: the pairs of edges whose midpoints are no farther apart
-    than the longest edge (two edges that cross are closer), all pairs of a section tested at
-    once; polygons of more than ``_BATCH_MAX_POINTS`` points go to ``_crossings`` itself, whose
-    KD-tree keeps the pairs few.
+
+def _overlapping_pairs(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (i, j) of the closed polygon's edges p[i] -> q[i] that may cross properly (a
+    superset of those that do): along the longer axis, one edge starts before the other ends
+    (taken in the order of their starts), and their ranges across it overlap.
+
+    A proper crossing is inside both edges: inside both open ranges along the axis, or, for an
+    edge perpendicular to it, at its place inside the other's open range; so no such pair is
+    missed, and consecutive edges of a stretch monotone along the axis (they only touch) are no
+    candidates. A blade section's polygon (two such stretches, nose to nose) leaves a few pairs
+    at the noses. A sweep, vectorised.
     """
-    n_sec, width = gap.shape
-    if width > _BATCH_MAX_POINTS:
-        return np.array([bool(_crossings(o[:m], skip=np.flatnonzero(g[:m])))
-                         for o, g, m in zip(ordered, gap, sizes, strict=True)])
-    keep = (np.arange(width) < sizes[:, None]) & ~gap
-    q = ordered[np.arange(n_sec)[:, None], np.mod(np.arange(width) + 1, sizes[:, None])]
-    mid = (ordered + q) / 2
-    reach = np.where(keep, np.linalg.norm(q - ordered, axis=-1), 0.0).max(axis=1) * (1 + 1e-9)
-    i, j = np.triu_indices(width, 2)
-    sec, pair = np.nonzero(keep[:, i] & keep[:, j]
-                           & (np.linalg.norm(mid[:, i] - mid[:, j], axis=-1) <= reach[:, None]))
-    i, _, cross = _crossing_pairs(ordered.reshape(-1, 2), q.reshape(-1, 2), sec * width + i[pair],
-                                  sec * width + j[pair], sizes[sec])
-    crossed = np.zeros(n_sec, bool)
-    crossed[i[cross] // width] = True
-    return crossed & (keep.sum(axis=1) >= 3)  # _crossings's fewest edges
+    along = int(np.ptp(p[:, 1]) > np.ptp(p[:, 0]))
+    lo, hi = np.minimum(p[:, along], q[:, along]), np.maximum(p[:, along], q[:, along])
+    order = np.argsort(lo, kind="stable")  # timsort: a merge of the few monotone stretches
+    lo_sorted = lo[order]
+    start = np.arange(1, len(lo) + 1)  # each edge pairs with the next ones starting before its end
+    # (none for an edge perpendicular to the axis where the next ones start)
+    count = np.maximum(np.searchsorted(lo_sorted, hi[order], side="left") - start, 0)
+    a = np.repeat(np.arange(len(lo)), count)
+    b = np.arange(len(a)) + np.repeat(start - (np.cumsum(count) - count), count)
+    i, j = order[a], order[b]
+    y_lo = np.minimum(p[:, 1 - along], q[:, 1 - along])
+    y_hi = np.maximum(p[:, 1 - along], q[:, 1 - along])
+    keep = (y_lo[i] <= y_hi[j]) & (y_lo[j] <= y_hi[i])
+    return i[keep], j[keep]
 
 
 def _crossing_pairs(p: np.ndarray, q: np.ndarray, i: np.ndarray, j: np.ndarray,
