@@ -194,7 +194,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bladerepair import bspline
-from bladerepair.section import _order_sections, find_gaps, order_points
+from bladerepair.section import (
+    _order_sections,
+    _polygon_centroid,
+    _signed_area,
+    find_gaps,
+    order_points,
+)
 
 __all__ = [
     "ABSOLUTE_THRESHOLD",
@@ -1360,14 +1366,8 @@ def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float
     runs = [r for r in np.split(high, np.flatnonzero(np.diff(high) > 1) + 1) if r.size]
     if not runs:
         return []
-    # area and centroid of each ordered polygon (shoelace)
-    shape = np.zeros((n, 3))
-    for k, (_, _, q, _) in enumerate(prepared):
-        x, y = q[:, 0], q[:, 1]
-        xn, yn = np.roll(x, -1), np.roll(y, -1)
-        w = x * yn - xn * y
-        area = 0.5 * w.sum()
-        shape[k] = (area, ((x + xn) * w).sum() / (6 * area), ((y + yn) * w).sum() / (6 * area))
+    # area and centroid of each ordered polygon
+    shape = np.array([(_signed_area(q), *_polygon_centroid(q)) for _, _, q, _ in prepared])
     size = float(np.median([np.ptp(q, axis=0).max() for _, _, q, _ in prepared]))
     unit = np.array([size * size, size, size])
 
