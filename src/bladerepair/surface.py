@@ -449,12 +449,15 @@ class BladeSurface:
             bv = _basis_derivatives(tv, kv, sv, vv, order)  # (n, m, kv+1)
             # The (ku+1) x (kv+1) control points acting at each point: ku + 1 window rows, (n,
             # ku+1, (kv+1)*3). Contract u, then v, as batched matrix products (3-5x faster than
-            # einsum); the (n, a, b, 3) result goes to contiguous [a, b] blocks (the callers'
-            # row-wise products on strided blocks are 4x slower).
+            # einsum), one of each a point: transposed, the u product comes out as the (kv+1, 3 m)
+            # matrix that the v product takes (2.5x faster than a v product per u order). The
+            # result goes to contiguous [a, b] blocks (the callers' row-wise products on strided
+            # blocks are 4x slower).
             rows = ((su - ku) * nbv + (sv - kv))[:, None] + offsets[None, :]
             local = np.take(self._windows, rows, axis=0)
-            along_u = np.matmul(bu, local).reshape(n, m, kv + 1, 3)
-            out[:, :, lo : lo + _CHUNK] = np.matmul(bv[:, None], along_u).transpose(1, 2, 0, 3)
+            along_u = np.matmul(local.transpose(0, 2, 1), bu.transpose(0, 2, 1))  # [i, 3 j + d, a]
+            both = np.matmul(bv, along_u.reshape(n, kv + 1, 3 * m))  # [i, b, m d + a]
+            out[:, :, lo : lo + _CHUNK] = both.reshape(n, m, 3, m).transpose(3, 1, 0, 2)
         return out
 
     def evaluate(self, u, v, du: int = 0, dv: int = 0) -> np.ndarray:
@@ -495,11 +498,14 @@ class BladeSurface:
         """Points on the tensor grid of parameters u (n_u,) x v (n_v,), shape (n_v, n_u, 3)."""
         u = self._wrap_u(np.atleast_1d(np.asarray(u, dtype=np.float64)))
         v = self._clip_v(np.atleast_1d(np.asarray(v, dtype=np.float64)))
-        bu = _design_matrix(self.knots_u, self.degree_u, u)
-        bv = _design_matrix(self.knots_v, self.degree_v, v).toarray()
-        along_v = np.einsum("ijd,bj->ibd", self._padded, bv)  # (n_basis_u, n_v, 3): small
-        out = bu @ along_v.reshape(len(along_v), -1)  # sparse (n_u, n_basis_u) times dense
-        return np.asarray(out).reshape(len(u), len(v), 3).transpose(1, 0, 2)
+        nbu, nbv = self._padded.shape[:2]
+        bu = _design_matrix(self.knots_u, self.degree_u, u)  # sparse (n_u, nbu)
+        bv = _design_matrix(self.knots_v, self.degree_v, v)  # sparse (n_v, nbv)
+        # Sparse products (k + 1 terms a value; a dense contraction over all the control points
+        # took 0.1-0.3 s for a 1e5-point grid), u first: the padded array is u-major.
+        along_u = np.asarray(bu @ self._padded.reshape(nbu, -1))  # (n_u, nbv * 3)
+        by_v = along_u.reshape(len(u), nbv, 3).transpose(1, 0, 2).reshape(nbv, -1)
+        return np.asarray(bv @ by_v).reshape(len(v), len(u), 3)
 
     def grid_derivatives(self, u, v, order: int = 1) -> np.ndarray:
         """All partial derivatives up to ``order`` on the tensor grid u (n_u,) x v (n_v,).

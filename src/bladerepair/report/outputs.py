@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +53,8 @@ ALONG_SAMPLES = 2000
 # --- reading ------------------------------------------------------------------------------------
 
 
-def _read_table(path: Path, *, required: bool, hint: str) -> list[list[str]] | None:
-    """Rows (without the header) of a ``section,status,x,y,z`` file, or None when missing."""
+def _read_table(path: Path, *, required: bool, hint: str) -> list[str] | None:
+    """Lines (without the header) of a ``section,status,x,y,z`` file, or None when missing."""
     if not path.is_file():
         if required:
             raise InputError(f"{path}: no such file; {hint}")
@@ -67,20 +68,40 @@ def _read_table(path: Path, *, required: bool, hint: str) -> list[list[str]] | N
         "section", "status", "x", "y", "z",
     ]:
         raise InputError(f"{path}: expected the header section,status,x,y,z")
-    return [ln.split(",") for ln in lines[1:]]
+    return lines[1:]
 
 
-def _parse_rows(path: Path, rows: list[list[str]]):
-    ids = np.empty(len(rows), dtype=np.int64)
-    xyz = np.empty((len(rows), 3))
+def _parse_rows(path: Path, lines: list[str]):
+    """(ids, status, xyz) of the lines of a ``section,status,x,y,z`` table."""
+    n = len(lines)
+    if n and set(map(str.count, lines, repeat(",", n))) == {4}:
+        # Five cells on every line (the files the repair writes): converted a column at a time,
+        # by the same int and float as the loop below (2x faster); a bad cell is left to the
+        # loop, which names its line.
+        cells = ",".join(lines).split(",")
+        try:
+            ids = np.fromiter(map(int, cells[0::5]), np.int64, n)
+            xyz = np.stack([np.fromiter(map(float, cells[k::5]), np.float64, n) for k in (2, 3, 4)],
+                           axis=1)
+        except (ValueError, OverflowError):
+            pass
+        else:
+            return _finite(path, ids, [c.strip() for c in cells[1::5]], xyz)
+    ids = np.empty(n, dtype=np.int64)
+    xyz = np.empty((n, 3))
     status = []
-    for i, cells in enumerate(rows):
+    for i, cells in enumerate(ln.split(",") for ln in lines):
         try:
             ids[i] = int(cells[0])
             xyz[i] = (float(cells[2]), float(cells[3]), float(cells[4]))
         except (ValueError, IndexError):
             raise InputError(f"{path}, line {i + 2}: expected section,status,x,y,z numbers") from None
         status.append(cells[1].strip())
+    return _finite(path, ids, status, xyz)
+
+
+def _finite(path: Path, ids: np.ndarray, status: list[str], xyz: np.ndarray):
+    """(ids, status, xyz), after checking that the coordinates are finite."""
     if not np.all(np.isfinite(xyz)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))[0])
         raise InputError(f"{path}, line {bad + 2}: coordinates must be finite")
@@ -245,8 +266,8 @@ def read_outputs(out_dir, *, surface=None, need_surface: bool = True,
     if not out.is_dir():
         raise InputError(f"{out}: no such folder; {hint}")
     sections_csv = out / "sections.csv"
-    rows = _read_table(sections_csv, required=True, hint=f"{out} is not a repair output ({hint})")
-    ids, status_rows, xyz = _parse_rows(sections_csv, rows)
+    lines = _read_table(sections_csv, required=True, hint=f"{out} is not a repair output ({hint})")
+    ids, status_rows, xyz = _parse_rows(sections_csv, lines)
     if len(ids) == 0:
         raise InputError(f"{sections_csv}: no sections")
     order_ids = list(dict.fromkeys(ids.tolist()))  # file order
@@ -268,10 +289,10 @@ def read_outputs(out_dir, *, surface=None, need_surface: bool = True,
         raise InputError(f"{sections_csv}: section heights must increase with the section order")
 
     points_csv = out / "points.csv"
-    prow = _read_table(points_csv, required=False, hint="")
+    plines = _read_table(points_csv, required=False, hint="")
     measured = [np.zeros((0, 3)) for _ in order_ids]
-    if prow is not None:
-        pids, _, pxyz = _parse_rows(points_csv, prow)
+    if plines is not None:
+        pids, _, pxyz = _parse_rows(points_csv, plines)
         for k, sid in enumerate(order_ids):
             measured[k] = pxyz[pids == sid]
 
@@ -437,13 +458,20 @@ class Unrolling:
 
     def section_polyline(self, surface, v: float, height: float, n: int = ALONG_SAMPLES):
         """(points (n, 3), along (n,), perimeter) of the surface row at parameter v."""
-        key = (id(surface), float(v), int(n))
-        if key not in self._cache:
+        return self.section_polylines(surface, [v], [height], n)[0]
+
+    def section_polylines(self, surface, vs, heights, n: int = ALONG_SAMPLES) -> list:
+        """:meth:`section_polyline` of several rows, those not cached evaluated together (one
+        grid and one :meth:`rows`: a row at a time cost 2-3 ms of set-up each)."""
+        keys = [(id(surface), float(v), int(n)) for v in vs]
+        todo = {k: h for k, h in zip(keys, heights, strict=True) if k not in self._cache}
+        if todo:
             u, _ = surface.grid_parameters(n, 2)
-            pts = surface.evaluate_grid(u, np.array([v]))  # (1, n, 3)
-            along, perim = self.rows(pts, np.array([height]))
-            self._cache[key] = (pts[0], along[0], float(perim[0]))
-        return self._cache[key]
+            pts = surface.evaluate_grid(u, np.array([k[1] for k in todo]))  # (rows, n, 3)
+            along, perim = self.rows(pts, np.array(list(todo.values()), dtype=np.float64))
+            for i, k in enumerate(todo):
+                self._cache[k] = (pts[i], along[i], float(perim[i]))
+        return [self._cache[k] for k in keys]
 
     def along_points(self, polyline3: np.ndarray, along: np.ndarray, points3: np.ndarray) -> np.ndarray:
         """Position along the section of points near a closed polyline (its own ``along``).
@@ -600,8 +628,12 @@ def repaired_region(outputs: RepairOutputs, unrolling: Unrolling | None = None) 
     rep = outputs.repaired_indices
     gaps, gap_mm, measured_along = {}, {}, {}
     v = surface_v_at_heights(outputs.surface, outputs.frame, heights)
+    # The polylines of the repaired sections and of those with measured points, all at once.
+    used = sorted(set(rep.tolist()) | {i for i, m in enumerate(outputs.measured) if len(m)})
+    polylines = dict(zip(used, unrolling.section_polylines(outputs.surface, v[used],
+                                                           heights[used]), strict=True))
     for i in rep:
-        poly, along, perim = unrolling.section_polyline(outputs.surface, v[i], heights[i])
+        poly, along, perim = polylines[int(i)]
         s = unrolling.along_points(poly, along, outputs.measured[i])
         measured_along[int(i)] = s
         start, length = _largest_gap(s)
@@ -609,7 +641,7 @@ def repaired_region(outputs: RepairOutputs, unrolling: Unrolling | None = None) 
         gap_mm[int(i)] = length * perim
     for i in range(len(heights)):
         if i not in measured_along and len(outputs.measured[i]):
-            poly, along, _ = unrolling.section_polyline(outputs.surface, v[i], heights[i])
+            poly, along, _ = polylines[i]
             measured_along[i] = unrolling.along_points(poly, along, outputs.measured[i])
     bands = []
     run: list[int] = []
