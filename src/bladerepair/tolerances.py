@@ -21,6 +21,13 @@ class Tolerances:
     duplicate : float
         Two points of one section closer than this are duplicates: 1e-6 mm is far below any probe
         spacing (0.1 mm and more) and far above round-off.
+    repeat : float
+        Two points of one section closer than this fraction of the distance to the third-nearest
+        point are one place probed twice and are read as one, at their mean (a fraction, not mm):
+        points a few probe-noise widths apart cannot be put in order round the section, and the
+        curve through both in the wrong order loops (measured: at 5 µm noise, pairs 3-9 µm apart in
+        0.4 mm spacing failed three of three repairs). 0.05 leaves any evenly spaced run alone
+        (there the ratio is about 1/2).
     projection : float
         Newton closest-point iterations stop when the parameter step moves the foot less than this.
         Well below the 1e-4 mm of the finest accuracy we report.
@@ -34,6 +41,7 @@ class Tolerances:
 
     planarity: float = 0.05
     duplicate: float = 1e-6
+    repeat: float = 0.05
     projection: float = 1e-10
     registration: float = 1e-9
     deformation: float = 1e-4

@@ -552,6 +552,42 @@ def test_duplicates_are_only_within_a_section(write):
     assert "section 3: only 1 point (line 23)" in read_error(write(lines))
 
 
+
+def test_a_place_probed_twice_is_read_as_one_point(write):
+    # a second probe hit 3 µm from a point of section 2 (line 14), added at the end of the file:
+    # two points a probe-noise width apart cannot be ordered round the section
+    lines = lines_of(2, normals=True)
+    x, y, z, *rest = lines[data_line(2, 1) - 1].split(",")[1:]
+    lines.append(",".join(["2", f"{float(x) + 0.003:.6f}", y, z, *rest]))
+    with pytest.warns(InputWarning, match=r"section 2: lines 14 and 23 are 0\.003 mm apart, "
+                      r"under 0\.05 of .* read as one place probed twice, at their mean"):
+        m = read_measurements(write(lines))
+    assert [len(p) for p in m.points] == [N_RING, N_RING]
+    assert m.rows[1].tolist() == list(range(13, 23))             # the first line kept
+    np.testing.assert_allclose(m.points[1][1], ring(height=10.0)[1] + [0.0015, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(m.normals[1], axis=1), 1.0, atol=1e-12)
+    # the rest of the file as read without the extra row
+    ref = read_measurements(write(lines[:-1], name="plain.csv"))
+    np.testing.assert_array_equal(m.points[0], ref.points[0])
+    np.testing.assert_allclose(np.delete(m.points[1], 1, 0), np.delete(ref.points[1], 1, 0))
+
+
+def test_dense_runs_and_repeats_beyond_the_fraction_are_kept(write):
+    # an evenly spaced dense run (0.04 mm apart, against ~12 mm round the ring) is not a repeat, nor is a
+    # second hit 10 % of the spacing to the next points away; Tolerances(repeat=0) keeps all
+    t = np.linspace(0.0, 0.05, 6)
+    dense = np.c_[20 * np.cos(t), 4 * np.sin(t) + 0.001 * np.arange(6), np.full(6, 5.0)]
+    p = np.r_[ring(height=5.0)[1:], dense]
+    lines = ["section,x,y,z"] + [f"1,{a:.6f},{b:.6f},{c:.3f}" for a, b, c in p]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert len(read_measurements(write(lines)).points[0]) == len(p)
+        twice = lines + [f"1,{p[0, 0]:.6f},{p[0, 1] + 0.1 * 12.0:.6f},5.000"]
+        assert len(read_measurements(write(twice, name="b.csv")).points[0]) == len(p) + 1
+        close = lines + [f"1,{p[0, 0]:.6f},{p[0, 1] + 0.002:.6f},5.000"]
+        kept = read_measurements(write(close, name="c.csv"), tol=Tolerances(repeat=0.0))
+        assert len(kept.points[0]) == len(p) + 1
+
 # --- helpers: axis, probe radius -------------------------------------------------------------------
 
 

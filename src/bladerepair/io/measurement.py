@@ -36,6 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from bladerepair._arrays import frozen as _frozen
@@ -899,7 +901,7 @@ def read_measurements(
         column; a row with the wrong number of values; a value that is empty, not a number, NaN or
         infinite; a section id that is not a whole number; an unknown status word; only some of
         nx, ny, nz; a probe direction that is not unit; mixed status within a section; a section
-        with fewer than 8 points; duplicate points; a section that is not planar; section heights
+        with fewer than 10 points; duplicate points; a section that is not planar; section heights
         that do not ascend with the ids.
 
     Warns
@@ -960,6 +962,77 @@ def _line_list(lines: np.ndarray) -> str:
     return ", ".join(str(x) for x in np.sort(lines).tolist())
 
 
+
+def _grouped(ids: np.ndarray):
+    """(section ids, each row's section, counts, rows section by section in file order, each
+    section's start in that order, each section's rows)."""
+    section_ids, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    return section_ids, inverse, counts, order, starts, np.split(order, starts[1:])
+
+
+def _check_counts(label, section_ids, counts, groups, lines) -> None:
+    """Too few points for the section fit: an InputError naming the first such section."""
+    few = np.flatnonzero(counts < MIN_POINTS_PER_SECTION)
+    if few.size:
+        s = int(few[0])
+        m = int(counts[s])
+        raise InputError(
+            f"{label}: section {section_ids[s]}: only {m} point{'s' if m != 1 else ''} "
+            f"(line{'s' if m != 1 else ''} {_line_list(lines[groups[s]])}); a section needs at least "
+            f"{MIN_POINTS_PER_SECTION}: it is four quintic parts (leading edge, suction side, trailing edge, "
+            "pressure side), each edge arc of at least 3 points for its circle or ellipse and each side of "
+            "2 more between the joins, so 3 + 3 + 2 + 2 = 10 round the closed section; measure more "
+            "points on it"
+        )
+
+
+def _repeats(label, section_ids, points, inverse, lines, fraction: float):
+    """Points of a section closer together than ``fraction`` of the distance to the third-nearest
+    point: one place probed twice (or more). None if there are none, else (the rows kept: the
+    first of each group, a mask; each row's group). One InputWarning names the first pair met
+    reading the file and counts the rest."""
+    if fraction <= 0.0:
+        return None
+    # the section index as a fourth coordinate, farther apart than any two points of one section
+    far = 4.0 * (float(np.ptp(points, axis=0).max()) + 1.0)
+    tree_points = np.c_[points, inverse * far]
+    distance, neighbour = cKDTree(tree_points).query(tree_points, k=4)
+    i = np.flatnonzero(distance[:, 1] < fraction * distance[:, 3])
+    if not i.size:
+        return None
+    j = neighbour[i, 1]
+    n = len(points)
+    _, group = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)),
+                                    directed=False)
+    first = np.full(group.max() + 1, n)
+    np.minimum.at(first, group, np.arange(n))  # rows are in file order
+    keep = np.zeros(n, bool)
+    keep[first] = True
+    k = int(i[np.argmin(np.maximum(lines[i], lines[j]))])
+    a, b = sorted((int(lines[k]), int(lines[neighbour[k, 1]])))
+    more = int(np.sum(np.bincount(group) > 1)) - 1
+    warnings.warn(
+        InputWarning(
+            f"{label}: section {section_ids[inverse[k]]}: lines {a} and {b} are "
+            f"{distance[k, 1]:.3g} mm apart, under {fraction:g} of the distance to the next points "
+            f"({distance[k, 3]:.3g} mm): read as one place probed twice, at their mean"
+            + (f" ({more} more such group{'s' if more > 1 else ''} in the file)" if more else "")
+        ),
+        stacklevel=4,
+    )
+    return keep, group
+
+
+def _group_means(values: np.ndarray, group: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Each kept row's group mean of ``values`` (one row per point)."""
+    total = np.zeros((group.max() + 1, values.shape[1]))
+    np.add.at(total, group, values)
+    return (total / np.bincount(group)[:, None])[group[keep]]
+
+
 def _assemble(
     label: str,
     path: str | None,
@@ -976,11 +1049,7 @@ def _assemble(
 
     ``label`` names the file in messages, ``path`` is stored in the result.
     """
-    section_ids, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
-    order = np.argsort(inverse, kind="stable")  # rows section by section, file order within one
-    starts = np.r_[0, np.cumsum(counts)[:-1]]
-    groups = np.split(order, starts[1:])
+    section_ids, inverse, counts, order, starts, groups = _grouped(ids)
 
     # mixed status
     if codes is not None:
@@ -997,19 +1066,7 @@ def _assemble(
                 "is intact or defective as a whole: give all its rows the same status"
             )
 
-    # too few points
-    few = np.flatnonzero(counts < MIN_POINTS_PER_SECTION)
-    if few.size:
-        s = int(few[0])
-        m = int(counts[s])
-        raise InputError(
-            f"{label}: section {section_ids[s]}: only {m} point{'s' if m != 1 else ''} "
-            f"(line{'s' if m != 1 else ''} {_line_list(lines[groups[s]])}); a section needs at least "
-            f"{MIN_POINTS_PER_SECTION}: it is four quintic parts (leading edge, suction side, trailing edge, "
-            "pressure side), each edge arc of at least 3 points for its circle or ellipse and each side of "
-            "2 more between the joins, so 3 + 3 + 2 + 2 = 10 round the closed section; measure more "
-            "points on it"
-        )
+    _check_counts(label, section_ids, counts, groups, lines)
 
     # duplicate points: nearest neighbour within the section. The section index as a fourth
     # coordinate, spaced wider than the tolerance, keeps points of different sections apart.
@@ -1033,6 +1090,19 @@ def _assemble(
                 f"({d[i]:.3g} mm apart, closer than the duplicate tolerance {tol.duplicate:g} mm); "
                 "delete one of the two rows"
             )
+
+    # one place probed twice: read as one point
+    repeats = _repeats(label, section_ids, points, inverse, lines, tol.repeat)
+    if repeats is not None:
+        keep, group = repeats
+        points = _group_means(points, group, keep)
+        if normals is not None:
+            normals = _group_means(normals, group, keep)
+            normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        ids, lines = ids[keep], lines[keep]
+        codes = None if codes is None else codes[keep]
+        section_ids, inverse, counts, order, starts, groups = _grouped(ids)
+        _check_counts(label, section_ids, counts, groups, lines)
 
     # planarity about the plane normal to the stack axis through the section's mean height
     height = points @ frame.axis
