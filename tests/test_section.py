@@ -400,6 +400,20 @@ def synthetic_sections():
     return out
 
 
+@pytest.mark.parametrize("reach", [0.2, 0.4, 0.5, 0.6])
+def test_side_names_survive_an_edge_run_reaching_along_a_side(reach):
+    # a thick, barely cambered section (4 degrees; the lower side is the pressure side), its
+    # trailing-edge part made to reach a fraction of the way along either side, as a trailing-edge
+    # run of a thin tip section found at 5 µm noise did: the sides keep their names (the mean
+    # offsets of the sides between the joins named them the other way round from 0.5 on)
+    shape = DiskAirfoil(chord=40, camber_deg=4, r_le=0.3, r_te=0.15, h_max=2.5, stagger_deg=55)
+    sec = fit_section(shape.cmm(n_side=40, n_le=9, n_te=9))
+    assert sec.part_names == ("leading_edge", "pressure", "trailing_edge", "suction")
+    a, b, c, d = sec.joins
+    for joins in ([a, b, c + reach * (d - c), d], [a, b - reach * (b - a), c, d]):
+        assert section_module._side_names(sec.curve, np.array(joins)) == ("pressure", "suction")
+
+
 @pytest.mark.parametrize("name", ["compressor", "turbine", "fan"])
 def test_joins_are_the_design_joins(synthetic_sections, name):
     # the edge runs end exactly at the design's tangent points (which the CMM plan samples), for

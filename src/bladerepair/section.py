@@ -2002,25 +2002,33 @@ class Section:
 def _side_names(curve: BSpline, joins: np.ndarray) -> tuple[str, str]:
     """(side a, side b) names: the suction side is the one the camber bows towards.
 
-    With LE -> TE the line from the leading-edge join midpoint to the trailing-edge one, the mean
-    signed offset of the two sides ((offset_a + offset_b) / 2, arc-length weighted) is the camber's
-    bow. Going counter-clockwise from the leading edge, side a runs on the right of LE -> TE, so a
-    bow to the right makes side a the suction side. An uncambered section (bow below 1e-9 of the
-    chord) is named side a = suction, arbitrarily.
+    Going counter-clockwise from the leading edge, side a runs on the right of the chord line
+    LE -> TE, so a camber line bowing to the right makes side a the suction side. The bow is the
+    mean offset from the chord line of the midpoints between the two sides at 15 stations along it
+    (15-85 % of the chord); the chord runs from the point farthest from the leading-edge part's
+    middle to the point farthest from that. The sides are not taken from the joins: an edge run
+    that reaches far along one side (a thin tip section's trailing edge at 5 µm noise) moved the
+    trailing-edge part's middle onto that side and left it a part of that side, and the mean
+    offsets of the two sides, the bow before, named them the other way round. An uncambered
+    section (bow below 1e-9 of the chord) is named side a = suction, arbitrarily.
     """
-    lo_te, hi_te = joins[1], joins[2]
     le_mid = curve(np.array([np.mod(joins[3] + ((joins[0] + 1 - joins[3]) / 2), 1.0)]))[0]
-    te_mid = curve(np.array([(lo_te + hi_te) / 2]))[0]
-    axis = te_mid - le_mid
+    ring = curve(np.linspace(0.0, 1.0, 1000, endpoint=False))
+    te_tip = ring[np.argmax(np.linalg.norm(ring - le_mid, axis=1))]
+    le_tip = ring[np.argmax(np.linalg.norm(ring - te_tip, axis=1))]
+    axis = te_tip - le_tip
     chord = float(np.linalg.norm(axis))
     axis /= chord
-    # both sides at once: row 0 side a (joins[0] -> joins[1]), row 1 side b (joins[2] -> joins[3])
-    u = np.linspace(joins[[0, 2]], joins[[1, 3]], 201, axis=1)
-    rel = curve(u.ravel()).reshape(2, 201, 2) - le_mid
-    speed = np.linalg.norm(curve(u.ravel(), 1), axis=1).reshape(2, 201)
-    off = axis[0] * rel[..., 1] - axis[1] * rel[..., 0]  # left of LE -> TE > 0
-    offsets = np.trapezoid(off * speed, u, axis=1) / np.trapezoid(speed, u, axis=1)
-    bow = float(offsets[0] + offsets[1]) / 2
+    rel = ring - le_tip
+    x, y = rel @ axis, axis[0] * rel[:, 1] - axis[1] * rel[:, 0]  # along, left of LE -> TE
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    station = chord * np.linspace(0.15, 0.85, 15)[:, None]
+    cross = (x - station) * (x1 - station) < 0                       # (stations, segments)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = y + (y1 - y) * (station - x) / (x1 - x)
+    top = np.where(cross, at, -np.inf).max(axis=1)
+    bottom = np.where(cross, at, np.inf).min(axis=1)
+    bow = float(np.mean((top + bottom) / 2))
     return (SUCTION, PRESSURE) if bow <= 1e-9 * chord else (PRESSURE, SUCTION)
 
 
