@@ -421,8 +421,8 @@ def _cubic_deviation(pts: np.ndarray, qi: np.ndarray, steps: np.ndarray, x0: np.
     # The cubic in closed form (a batched 4 x 4 inverse costs several times more): Newton's
     # divided differences, then the monomial coefficients; coordinates first, so that every
     # operation runs over contiguous (2, R) arrays.
-    p0, p1, p2, p3 = pts.transpose(1, 2, 0)
-    q = qi.T
+    p0, p1, p2, p3 = np.ascontiguousarray(pts.transpose(1, 2, 0))
+    q = np.ascontiguousarray(qi.T)
     d01, d12, d23 = (p1 - p0) / t1, (p2 - p1) / (t2 - t1), (p3 - p2) / (t3 - t2)
     d012, d123 = (d12 - d01) / t2, (d23 - d12) / (t3 - t1)
     a3 = (d123 - d012) / t3
@@ -453,8 +453,7 @@ def _cubic_deviation(pts: np.ndarray, qi: np.ndarray, steps: np.ndarray, x0: np.
     return deviation, amplification, t, x * scale
 
 
-def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=False,
-                 same=None):
+def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=False):
     """The preferred regular window of each tested point and its prediction, for rows of any
     number of sections at once.
 
@@ -463,30 +462,28 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
     point's index in its section; ``before``/``after`` (R, reach) its neighbours (unwrapped, in
     its section), ``n_before``/``n_after`` (R,) how many exist. Returns a dict of (R,) arrays:
     deviation, amplification, allowance (E_turn + E_jump, mm), floor (the window's factor f),
-    regular, balanced (the 2 + 2 window), ok (a window of 4 exists). ``same`` (R,), optional: a
-    row computing the same point (itself for the rows it points to), whose result a row with the
-    same chosen window takes.
+    regular, balanced (the 2 + 2 window), ok (a window of 4 exists).
     """
     i = tested
-    qi = q[start + i]
+    # (rows of 2-D arrays are gathered with ``take``: fancy indexing costs ~10 times as much)
+    qi = q.take(start + i, axis=0)
     n_rows = len(i)
     # the shapes in order of preference, each for the rows without a regular window yet (most
-    # rows stop at the first); entries (row, shape) in shape order
-    entries = {key: [] for key in ("row", "shape", "window", "pts", "seg", "steps", "x0", "ok",
-                                   "regular")}
+    # rows stop at the first); entries in shape order
+    entries = []
     todo = np.arange(n_rows)
     for s, a in enumerate(_SHAPES):
         if not todo.size:
             break
         b = _WINDOW - a
         ti = i[todo]
-        window = np.concatenate([before[todo, a - 1::-1] if a else before[todo, :0],
-                                 after[todo, :b]], axis=1)  # (T, 4), along the polygon
+        window = np.concatenate([before.take(todo, axis=0)[:, :a][:, ::-1],
+                                 after.take(todo, axis=0)[:, :b]], axis=1)  # (T, 4), in order
         ok = (n_before[todo] >= a) & (n_after[todo] >= b)
-        pts = q[start[todo, None] + window % size[todo, None]]
+        pts = q.take(start[todo, None] + window % size[todo, None], axis=0)
         seg = np.diff(pts, axis=1)
         steps = _norm(seg)
-        qt = qi[todo]
+        qt = qi.take(todo, axis=0)
         # the tested point's parameter: between its window neighbours (or one step outside); its
         # own steps join the spacing test (an outlier changes them by ~ d^2 / h only), so that a
         # spacing jump hidden in the step across it is seen
@@ -495,7 +492,7 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
             if 0 < a < _WINDOW:
                 dl = _norm(qt - pts[:, a - 1])
                 dr = _norm(qt - pts[:, a])
-                t_left = np.cumsum(steps, axis=1)[:, a - 2] if a > 1 else np.zeros(len(todo))
+                t_left = sum(steps[:, c] for c in range(a - 1))
                 x0 = t_left + steps[:, a - 1] * dl / np.maximum(dl + dr, 1e-300)
                 own = [dl / (ti - window[:, a - 1]), dr / (window[:, a] - ti)]
                 rest = [per_step[:, c] for c in range(_WINDOW - 1) if c != a - 1]
@@ -509,35 +506,23 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
             # slower)
             lo, hi = np.minimum.reduce(rest + own), np.maximum.reduce(rest + own)
         regular = ok & (hi <= SPACING_RATIO * lo)
-        for key, value in (("row", todo), ("shape", np.full(len(todo), s)), ("window", window),
-                           ("pts", pts), ("seg", seg), ("steps", steps), ("x0", x0), ("ok", ok),
-                           ("regular", regular)):
-            entries[key].append(value)
+        entries.append((todo, s, window, pts, seg, steps, x0, ok, regular))
         todo = todo[~regular]
-    e = {key: np.concatenate(value) for key, value in entries.items()}
+    has_good = np.ones(n_rows, bool)
+    has_good[todo] = False                                # the rows left without one
     # Fit only what is used: each row's first regular shape in order of preference, or, for a
     # row without one, every shape that exists (the first that fits is the fallback).
-    has_good = np.zeros(n_rows, bool)
-    has_good[e["row"][e["regular"]]] = True
-    fit = np.where(has_good[e["row"]], e["regular"], e["ok"])
-    # a row whose window is that of its ``same`` row (a variant leaving out a neighbour the
-    # window does not use) has that row's prediction: fitted once
-    copy = np.zeros(n_rows, bool)
-    if same is not None:
-        good_rows = e["row"][e["regular"]]
-        first_good = np.full(n_rows, -1)
-        first_good[good_rows] = e["shape"][e["regular"]]
-        picked_window = np.zeros((n_rows, _WINDOW), dtype=np.int64)
-        picked_window[good_rows] = e["window"][e["regular"]]
-        copy = (has_good & has_good[same] & (first_good == first_good[same])
-                & (same != np.arange(n_rows)) & (picked_window == picked_window[same]).all(axis=1))
-        fit &= ~copy[e["row"]]
-    sel = np.flatnonzero(fit)
-    rows_sel = e["row"][sel]
-    window, pts, seg, steps = (e[key][sel] for key in ("window", "pts", "seg", "steps"))
+    fitted = []
+    for rows_s, s, *arrays, ok, regular in entries:
+        k = np.flatnonzero(np.where(has_good[rows_s], regular, ok))
+        fitted.append((rows_s[k], np.full(len(k), s), regular[k],
+                       *(x.take(k, axis=0) for x in arrays)))
+    rows_sel, shape_sel, regular_sel, window, pts, seg, steps, x0 = (
+        np.concatenate(x) for x in zip(*fitted, strict=True))
     span = np.diff(window, axis=1).astype(np.float64)     # index steps each chord spans
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        deviation, amplification, t, xf = _cubic_deviation(pts, qi[rows_sel], steps, e["x0"][sel])
+        deviation, amplification, t, xf = _cubic_deviation(pts, qi.take(rows_sel, axis=0), steps,
+                                                           x0)
         h = steps.sum(axis=1) / np.maximum(window[:, -1] - window[:, 0], 1)
         node = np.prod(np.abs(t - xf[:, None]), axis=1) / h**4
         heading = np.arctan2(seg[..., 1], seg[..., 0])
@@ -554,8 +539,8 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
             floor = np.where(one_sided, floor, 1.0)
     allowance = e_turn + e_jump
     valid = np.flatnonzero(np.isfinite(deviation) & np.isfinite(allowance) & np.isfinite(floor))
-    # per row: the fitted shape of highest preference that gave a finite result (``sel`` runs
-    # shape by shape, so it is the row's first valid entry)
+    # per row: the fitted shape of highest preference that gave a finite result (the fitted rows
+    # run shape by shape, so it is the row's first valid entry)
     rows, first = np.unique(rows_sel[valid], return_index=True)
     chosen = valid[first]                                  # into the fitted arrays
     out = {
@@ -567,13 +552,10 @@ def _best_window(q, start, size, tested, before, after, n_before, n_after, wide=
                        ("allowance", allowance), ("floor", floor)):
         out[key][rows] = value[chosen]
     out["ok"][rows] = True
-    picked = e["shape"][sel][chosen]
-    reg = e["regular"][sel][chosen]
+    picked = shape_sel[chosen]
+    reg = regular_sel[chosen]
     out["regular"][rows] = reg
     out["balanced"][rows] = reg & (picked == 0)
-    if copy.any():
-        for value in out.values():
-            value[copy] = value[same[copy]]
     return out
 
 
@@ -603,7 +585,9 @@ class SectionDeviations:
         :data:`IRREGULAR_ALLOWANCE` where no window is regular, else 0 (added to the threshold).
     excess : (m,) float
         Over the leave-two-out variants, the smallest ``|deviation| / threshold`` (filled in by
-        :func:`section_deviations` for a given noise; > 1 flags the point).
+        :func:`section_deviations` for a given noise; > 1 flags the point). The variants are
+        fitted only where the point's own ratio exceeds 1 at zero noise; elsewhere it is that
+        ratio (at most 1: the variants could only lower it).
     """
 
     deviation: np.ndarray
@@ -623,46 +607,57 @@ class SectionDeviations:
                                   self.allowance]) + self.irregular
 
 
-def _predictions(sections, wide: bool = False):
-    """The base prediction and the leave-two-out variants of every ordered point of every section,
-    all in one batch.
+def _predictions(sections, absolute: float, wide: bool = False):
+    """The base prediction of every ordered point of every section and the leave-two-out variants
+    of those that need them, each in one batch.
 
     ``sections``: (ordered, gaps, kept) each, the predictions from the ``kept`` points only (None:
-    all); ``wide`` as in :func:`_best_window`. Returns the variants, each a dict of (N,) arrays over
-    the sections' points one after the other; each records which neighbour it leaves out
-    (``dropped``, an index into those N points, -1 if none).
+    all); ``wide`` as in :func:`_best_window`. The variants are fitted only for the points beyond
+    their threshold at zero noise (:func:`_threshold`, ``absolute``): a variant can only lower a
+    point's ratio to its threshold (:func:`_deviations` takes the smallest), so any other point
+    stays within its threshold at every noise level, is not flagged and outranks no neighbour that
+    is. Returns the base and the variants (none if no point needs them), each a dict of (N,)
+    arrays over the sections' points one after the other (a point without the variant: not
+    ``ok``); each records which neighbour it leaves out (``dropped``, an index into those N
+    points, -1 if none).
     """
     sizes = np.array([len(o) for o, _, _ in sections], dtype=np.int64)
-    offsets = np.r_[0, np.cumsum(sizes)[:-1]]
-    n_sets = 1 + 2 * _LEAVE_OUT
-    per_set = [[[] for _ in range(5)] for _ in range(n_sets)]
-    for (ordered, gaps, kept), o in zip(sections, offsets, strict=True):
-        m = len(ordered)
-        before, after, n_before, n_after = _side_neighbours(m, gaps, _REACH, kept)
-        sets = [(before, after, n_before, n_after, np.full(m, -1))]
-        for col in range(_LEAVE_OUT):
-            b2, nb2 = _drop_column(before, n_before, col)
-            sets.append((b2, after, nb2, n_after,
-                         np.where(n_before > col, o + before[:, col] % m, -1)))
-            a2, na2 = _drop_column(after, n_after, col)
-            sets.append((before, a2, n_before, na2,
-                         np.where(n_after > col, o + after[:, col] % m, -1)))
-        for v, x in enumerate(sets):
-            for k in range(5):
-                per_set[v][k].append(x[k])
-    stacked = [np.concatenate([a for v in range(n_sets) for a in per_set[v][k]])
-               for k in range(5)]
     n = int(sizes.sum())
-    start = np.repeat(offsets, sizes)
+    start = np.repeat(np.r_[0, np.cumsum(sizes)[:-1]], sizes)
     size = np.repeat(sizes, sizes)
     tested = np.arange(n) - start
-    out = _best_window(np.concatenate([o for o, _, _ in sections]), np.tile(start, n_sets),
-                       np.tile(size, n_sets), np.tile(tested, n_sets), *stacked[:4], wide=wide,
-                       same=np.tile(np.arange(n), n_sets))
-    variants = []
-    for v in range(n_sets):
-        part = {key: value[v * n:(v + 1) * n] for key, value in out.items()}
-        part["dropped"] = stacked[4][v * n:(v + 1) * n]
+    q = np.concatenate([o for o, _, _ in sections])
+    neighbours = [_side_neighbours(len(ordered), gaps, _REACH, kept)
+                  for ordered, gaps, kept in sections]
+    before, after, n_before, n_after = (np.concatenate([x[k] for x in neighbours])
+                                        for k in range(4))
+    base = _best_window(q, start, size, tested, before, after, n_before, n_after, wide=wide)
+    base["dropped"] = np.full(n, -1)
+    rows = np.flatnonzero(base["ok"]
+                          & (np.abs(base["deviation"]) > _threshold(base, 0.0, absolute)))
+    if not rows.size:
+        return [base]
+    before, after, n_before, n_after, start, size, tested = (
+        x[rows] for x in (before, after, n_before, n_after, start, size, tested))
+    sets = []
+    for col in range(_LEAVE_OUT):
+        b2, nb2 = _drop_column(before, n_before, col)
+        sets.append((b2, after, nb2, n_after,
+                     np.where(n_before > col, start + before[:, col] % size, -1)))
+        a2, na2 = _drop_column(after, n_after, col)
+        sets.append((before, a2, n_before, na2,
+                     np.where(n_after > col, start + after[:, col] % size, -1)))
+    stacked = [np.concatenate([x[k] for x in sets]) for k in range(5)]
+    n_sets = len(sets)
+    out = _best_window(q, np.tile(start, n_sets), np.tile(size, n_sets), np.tile(tested, n_sets),
+                       *stacked[:4], wide=wide)
+    out["dropped"] = stacked[4]
+    variants = [base]
+    for v in range(n_sets):  # over all N points: the others not ok (no neighbour dropped)
+        part = {}
+        for key, value in out.items():
+            part[key] = np.full(n, -1) if key == "dropped" else np.zeros(n, value.dtype)
+            part[key][rows] = value[v * len(rows):(v + 1) * len(rows)]
         variants.append(part)
     return variants
 
@@ -738,7 +733,8 @@ def section_deviations(ordered, *, gaps=None, noise: float = 0.0,
         raise ValueError(f"ordered must have shape (m, 2) with m >= {_WINDOW + 1}, got {q.shape}")
     if gaps is None:
         gaps = find_gaps(q)
-    return _deviations(_predictions([(q, list(gaps), None)]), float(noise), float(absolute))
+    return _deviations(_predictions([(q, list(gaps), None)], float(absolute)), float(noise),
+                       float(absolute))
 
 
 # --- the measurement ---------------------------------------------------------------------------
@@ -926,7 +922,7 @@ def _flags(sections, d: SectionDeviations, threshold: np.ndarray, start, size, s
                 again.append((k, cluster))
     if again:
         d2 = _split(_deviations(_predictions(
-            [(*sections[k], ~suspect[slice(*bounds[k])]) for k, _ in again], wide=True),
+            [(*sections[k], ~suspect[slice(*bounds[k])]) for k, _ in again], absolute, wide=True),
             sigma, absolute), _bounds([len(sections[k][0]) for k, _ in again]))
         for (k, cluster), e in zip(again, d2, strict=True):
             # pass 1's pick stands unless its non-suspect neighbours clear it: its deviation from
@@ -1084,8 +1080,10 @@ def _polyline_offsets(polys, qs):
     poly, q = np.concatenate(polys), np.concatenate(qs)
     # a third coordinate apart by more than any distance within a pair keeps the pairs apart;
     # within a pair it adds exactly 0 to the squared distances
-    lo, hi = np.minimum(poly.min(axis=0), q.min(axis=0)), np.maximum(poly.max(axis=0), q.max(axis=0))
-    apart = 4.0 * float(np.max(hi - lo)) + 1.0
+    # (column by column: a reduction over axis 0 of an (N, 2) array is ~15 times slower)
+    extent = max(max(poly[:, j].max(), q[:, j].max()) - min(poly[:, j].min(), q[:, j].min())
+                 for j in range(2))
+    apart = 4.0 * float(extent) + 1.0
     tag = np.arange(len(polys)) * apart
     tree = cKDTree(np.column_stack([poly, np.repeat(tag, sizes)]), balanced_tree=False,
                    compact_nodes=False)                     # quicker to build, the same answers
@@ -1414,8 +1412,9 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     Sections are ordered as the repair orders them (all at once, ``section._order_sections``, and
     cached for the repair); a section that cannot be ordered is skipped here (the repair then
     says why). Each stage runs on every point of every section at once (one batch of predictions
-    for all sections, one tree for all polyline offsets); only each section's two closed quintics
-    of the cross-section stage are per section.
+    for all sections and one of the leave-two-out variants of the points beyond their threshold,
+    one tree for all polyline offsets); only each section's two closed quintics of the
+    cross-section stage are per section.
     """
     frame = measurement.frame
     prepared = []
@@ -1447,7 +1446,7 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     bounds = _bounds(sizes)
     start = np.repeat([a for a, _ in bounds], sizes)
     size = np.repeat(sizes, sizes)
-    variants = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared])
+    variants = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared], absolute)
     if noise is None:
         sigma = _noise_estimate(_deviations(variants, 0.0, absolute), start, size)
     else:
