@@ -770,7 +770,9 @@ class _CurveStack:
         else:
             which = np.asarray(which, dtype=np.int64)
             a, period = self.a[which], self.period[which]
-        x = a + np.mod(x - a, period)               # a + (x - a) = x for a = 0, as _Knots.locate
+        inside = (x >= a) & (x < a + period)
+        if not inside.all():  # (np.mod costs 3x the rest of a values-only evaluation)
+            x = np.where(inside, x, a + np.mod(x - a, period))
         if which is None:
             j = np.stack([self.inner[s].searchsorted(row, side="right") + self.first[s]
                           for s, row in zip(rows, x, strict=True)]).ravel()
@@ -789,6 +791,12 @@ class _CurveStack:
         for row, nu in enumerate(nus):
             if nu > k:
                 out[row] = 0.0
+                continue
+            if nu == 0:                             # Horner
+                value = coef[k]
+                for p in range(k - 1, -1, -1):
+                    value = value * h + coef[p]
+                out[row] = value.T
                 continue
             falling = _FALLING[nu]
             value = coef[k] * falling[k]

@@ -1999,6 +1999,10 @@ class Section:
                        np.full(4, -1))
 
 
+#: Parameters of the samples of a curve that :func:`_side_names` takes.
+_SIDE_RING = np.linspace(0.0, 1.0, 256, endpoint=False)
+
+
 def _side_names(curve: BSpline, joins: np.ndarray) -> tuple[str, str]:
     """(side a, side b) names: the suction side is the one the camber bows towards.
 
@@ -2012,8 +2016,9 @@ def _side_names(curve: BSpline, joins: np.ndarray) -> tuple[str, str]:
     offsets of the two sides, the bow before, named them the other way round. An uncambered
     section (bow below 1e-9 of the chord) is named side a = suction, arbitrarily.
     """
-    le_mid = curve(np.array([np.mod(joins[3] + ((joins[0] + 1 - joins[3]) / 2), 1.0)]))[0]
-    ring = curve(np.linspace(0.0, 1.0, 1000, endpoint=False))
+    u = np.append(_SIDE_RING, np.mod(joins[3] + ((joins[0] + 1 - joins[3]) / 2), 1.0))
+    samples = curve(u)
+    ring, le_mid = samples[:-1], samples[-1]
     te_tip = ring[np.argmax(np.linalg.norm(ring - le_mid, axis=1))]
     le_tip = ring[np.argmax(np.linalg.norm(ring - te_tip, axis=1))]
     axis = te_tip - le_tip
