@@ -310,6 +310,19 @@ def test_the_report_names_the_sections_judged_against_their_own_points_only():
     assert report.in_section_only == (1, 2, 9, 10)
 
 
+def test_sections_far_apart_are_not_flagged_for_the_cubics_own_error():
+    # the fan measured at uneven heights, 35 % of the span between the fourth section and its
+    # neighbours: the cubic in height through 2 + 2 misses the fourth by more than the test's
+    # floor (two clean points flagged, 36 µm against 35 µm, before the height-model term)
+    blade = preset("fan")
+    lo, hi = float(np.min(blade.heights(20))), float(np.max(blade.heights(20)))
+    heights = lo + (hi - lo) * np.array([0, 0.05, 0.1, 0.45, 0.8, 0.85, 0.9, 1.0])
+    sim = measure(blade, heights, points_per_part=25, noise=0.001, rng=4)
+    report = find_outliers(_as_measurement(sim))
+    assert report.outliers == ()
+    assert report.in_section_only == (1, 2, 7, 8)
+
+
 def _blade_with(name: str, change, section: int = 4):
     """8 intact sections of a preset, 25 points a part; ``change(points, rows)`` rewrites the
     points of one section (ids 1-8)."""

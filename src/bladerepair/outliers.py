@@ -64,12 +64,21 @@ predictor is good, hence the regular windows and the allowances.
    sections around a section predicts it, and a point's deviation is its normal distance from
    that prediction (the prediction carries the edge curvature, and a gap end has it too).
    Threshold ``max(CROSS_FLOOR * absolute, CROSS_NOISE_FACTOR * sigma * a,
-   CROSS_MODEL_FACTOR * spread)``, spread the neighbours' centripetal-against-chord-length
-   interpolation difference there; flagged if the strongest within 2 points and not explained by
-   an adjacent section's point at the same place (:data:`CROSS_EXPLAINS`). Measured on clean,
+   CROSS_MODEL_FACTOR * spread, CROSS_HEIGHT_FACTOR * model)``, spread the neighbours'
+   centripetal-against-chord-length interpolation difference there, model the cubic's own error
+   in height, estimated by the change to the quartic through the next section below or above
+   (the smaller of the two); flagged if the strongest within 2 points and not explained by an
+   adjacent section's point at the same place (:data:`CROSS_EXPLAINS`). Measured on clean,
    noise-free sections (µm): 2 + 2 within 6-46 of the section at edges, 20-95 at joins, 14-97 on
    sides (largest, turbine with jittered positions); 1 + 1 or one-sided extrapolation from 2
-   sections 120-740 at the fan's edges, so those are not used.
+   sections 120-740 at the fan's edges, so those are not used. The model term is for blades no
+   preset resembles: on independent NACA-thickness blades (``bench/bench_foreign.py``: noses
+   that are not circles, sections 10-26 mm apart) the cubic missed clean sections by 36-207 µm,
+   and 9, 13 and 17 clean points were flagged on three blades with a leading-edge band at 2 µm
+   noise (the band's curves bridge the missing noses, which moves their nose-to-nose
+   correspondence), 3 on one with sections 21 and 26 mm apart; with it 0, 0, 1 and 0. It costs
+   the presets' bench 3 / 2 / 3 of 55 joins and 0 / 3 / 0 of 30 gap ends (sparse case, 1 / 2 /
+   5 µm): it raises the threshold where the correspondence of the joins moves with height.
 6. **Sections that cover the place.** In a band of defective sections the adjacent sections
    have their gaps at nearly the same place, so the points at a section's gap ends have the
    prediction's nearest sample in an adjacent section's gap (untested) or in the step next to it
@@ -123,13 +132,13 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
                           harsh                 sparse
     side                  96 / 96 / 80 %        99 / 99 / 93 %
     edge                  70 / 70 / 60 %        76 / 76 / 65 %
-    edge/side join        37 / 34 / 14 %        54 / 54 / 32 %
-    gap end                6 /  6 /  6 %        97 / 97 / 40 %
+    edge/side join        36 / 33 / 13 %        52 / 53 / 30 %
+    gap end                6 /  6 /  6 %        97 / 87 / 40 %
 
 Where the misses are: a blade of 6 sections has 4 without a cross-section prediction (the two
 at each end; :attr:`OutlierReport.in_section_only`). Split by that (sparse case, seed 11, 1 / 5 µm;
 the density plan's configurations and the fixed counts of 21-40 a side together): in the
-sections with a prediction, edges 55 / 46 of 55, joins 50 / 33 of 55, sides 57 / 55 of 57, gap
+sections with a prediction, edges 54 / 46 of 55, joins 47 / 30 of 55, sides 57 / 55 of 57, gap
 ends 29 / 12 of 30; in the end sections, edges 71 / 61 of 110, joins 39 / 20 of 111, sides
 120 / 111 of 122. A double difference (a point's in-section deviation against those of the points
 at the same place in the 2 + 2 adjacent sections, the sampling's own error cancelling) was
@@ -160,19 +169,19 @@ edges are not. It would need edge runs that survive an outlier and 5 µm noise (
 the suspect left out, or taken from the adjacent sections) and a threshold from the conic's own
 residuals.
 
-Without step 6, on the same draws: the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
-now 29, 29, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
+Without step 6, on the same draws (measured before the height-model term of step 5): the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
+now 29, 26, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
 1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
 section's outliers there widen the spread of the covering sections (thresholds 40-115 µm).
-Without step 7: the same but harsh side 2832 / 2818 / 2360 of 2939 (now 2831 / 2817 / 2355),
-edge 453 / 452 / 391 of 648 (453 / 452 / 390), join 324 / 299 / 124 of 880 (323 / 299 / 123);
-sparse edge 125 / 125 / 106 of 165 (now 126 / 126 / 107). Before the cross-section stage (steps 5-6): harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 / 10,
+Without step 7: the same but harsh side 2832 / 2818 / 2360 of 2939 (now 2832 / 2817 / 2355),
+edge 453 / 452 / 391 of 648 (453 / 452 / 390), join 324 / 299 / 124 of 880 (318 / 293 / 118);
+sparse edge 125 / 125 / 106 of 165 (now 125 / 125 / 107). Before the cross-section stage (steps 5-6): harsh 96 / 96 / 80, 64 / 63 / 52, 32 / 29 / 10,
 0 / 0 / 0 %; sparse 98 / 97 / 91, 59 / 59 / 48, 33 / 33 / 16, 0 / 0 / 0 %. One clean point (an
 edge of a section without a cross-section prediction, the in-section stage) is flagged in the
-13 183 points of the clean blades at each noise level. In the sparse case 17 / 18 / 17 clean
+13 183 points of the clean blades at each noise level. In the sparse case 15 / 16 / 14 clean
 points are flagged in 78 558 (7 / 7 / 8 within 3 points of a planted one; without step 7 25 /
 25 / 25, without step 6 25 / 26 / 25): a few at the same place as a planted outlier in an
-adjacent section; in the harsh case 64 / 71 / 56 of 35 066 (without step 7 66 / 74 / 61). The
+adjacent section; in the harsh case 63 / 70 / 56 of 35 066 (without step 7 66 / 74 / 61). The
 fan at 40 sections (10 defective) at 5 µm: 0 clean points flagged at seed 0 (3 without step 7:
 an edge point of section 35 and, by step 5, the same place in 34 and 36), 2 at seed 1 (both
 with and without it, the second last section, above). CPU time (warm caches, best of 20, interleaved with
@@ -269,6 +278,11 @@ CROSS_NOISE_FACTOR = 5.5
 #: between their points) in the cross-section threshold.
 CROSS_MODEL_FACTOR = 3.0
 
+#: Multiplier of the cubic's own error in height in the cross-section threshold (the change to
+#: the quartic through one more section; :func:`_prediction`): large where sections are far
+#: apart for the blade's change in height.
+CROSS_HEIGHT_FACTOR = 1.5
+
 #: An adjacent section's point whose in-section ratio (deviation / threshold) is this fraction of a
 #: point's cross-section ratio explains it (the weight of the adjacent sections in the 2 + 2
 #: prediction is 2/3): the point is not flagged.
@@ -306,18 +320,18 @@ _LEAVE_OUT = 3
 #: in the clean blades (of 13 183), outliers found / planted by where they were (harsh case) and
 #: the sparse case.
 MEASURED: dict = {
-    0.001: {"false_positives": 1, "side": (2831, 2939), "edge": (453, 648),
-            "edge/side join": (323, 880), "gap end": (1, 16), "clean neighbour flagged": 64,
-            "sparse": {"side": (177, 179), "edge": (126, 165), "edge/side join": (89, 166),
-                       "gap end": (29, 30), "clean flagged": 17}},
+    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (453, 648),
+            "edge/side join": (318, 880), "gap end": (1, 16), "clean neighbour flagged": 63,
+            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (86, 166),
+                       "gap end": (29, 30), "clean flagged": 15}},
     0.002: {"false_positives": 1, "side": (2817, 2939), "edge": (452, 648),
-            "edge/side join": (299, 880), "gap end": (1, 16), "clean neighbour flagged": 71,
-            "sparse": {"side": (177, 179), "edge": (126, 165), "edge/side join": (90, 166),
-                       "gap end": (29, 30), "clean flagged": 18}},
+            "edge/side join": (293, 880), "gap end": (1, 16), "clean neighbour flagged": 70,
+            "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (88, 166),
+                       "gap end": (26, 30), "clean flagged": 16}},
     0.005: {"false_positives": 1, "side": (2355, 2939), "edge": (390, 648),
-            "edge/side join": (123, 880), "gap end": (1, 16), "clean neighbour flagged": 56,
-            "sparse": {"side": (166, 179), "edge": (107, 165), "edge/side join": (53, 166),
-                       "gap end": (12, 30), "clean flagged": 17}},
+            "edge/side join": (118, 880), "gap end": (1, 16), "clean neighbour flagged": 56,
+            "sparse": {"side": (166, 179), "edge": (107, 165), "edge/side join": (50, 166),
+                       "gap end": (12, 30), "clean flagged": 14}},
 }
 
 
@@ -1123,31 +1137,51 @@ def _lagrange(heights: np.ndarray, h: np.ndarray) -> np.ndarray:
 def _prediction(curves: _Curves, heights: np.ndarray, sets: np.ndarray, at: np.ndarray):
     """The cubics in height through the sections ``sets`` (P, 2c) at the heights ``at`` (P,):
     samples (P, 2F, 2), ``bad`` (any of them in a gap), spread (P, 2F) (their spreads weighted by
-    ``|w|``), ``near`` (any of them at a gap), and the amplification ``sqrt(1 + sum w^2)`` (P,)."""
+    ``|w|``), ``near`` (any of them at a gap), the amplification ``sqrt(1 + sum w^2)`` (P,), and
+    the cubic's own error in height (P, 2F), estimated by the change to the quartic through the
+    next section below or above the set as well (the smaller; 0 where neither has a sample
+    there). (The smallest fourth divided difference of stencils of five of the six nearest
+    sections, which no single section spoils, was tried: it let 8-16 clean points a blade be
+    flagged at leading-edge bands of independent blades, and 29 -> 22 of 30 gap ends be found.)"""
     w = _lagrange(heights[sets], heights[at])
     cols = range(sets.shape[1])
     poly = sum(w[:, j, None, None] * curves.samples[sets[:, j]] for j in cols)
     spread = sum(np.abs(w[:, j, None]) * curves.spread[sets[:, j]] for j in cols)
     bad = np.logical_or.reduce(curves.bad[sets], axis=1)
     near = np.logical_or.reduce(curves.near[sets], axis=1)
-    return poly, bad, spread, near, np.sqrt(1.0 + np.sum(w**2, axis=1))
+    model = np.full(bad.shape, np.inf)
+    for extra in (sets[:, 0] - 1, sets[:, -1] + 1):
+        ok = (extra >= 0) & (extra < len(heights)) & (extra != at)
+        ok[ok] = curves.has[extra[ok]]
+        if not ok.any():
+            continue
+        five = np.concatenate([sets[ok], extra[ok, None]], axis=1)
+        w5 = _lagrange(heights[five], heights[at[ok]])
+        quartic = sum(w5[:, j, None, None] * curves.samples[five[:, j]] for j in range(5))
+        change = np.where(curves.bad[extra[ok]], np.inf, _norm(quartic - poly[ok]))
+        model[ok] = np.minimum(model[ok], change)
+    model[~np.isfinite(model)] = 0.0
+    return poly, bad, spread, near, np.sqrt(1.0 + np.sum(w**2, axis=1)), model
 
 
 def _cross_tests(curves, heights, sets, at, points, sigma: float, absolute: float):
     """The cross-section test of point sets ``points`` (P of them, (m_p, 2) each), each against
     the prediction of its section ``at`` from the sections ``sets`` (:func:`_prediction`).
     Returns deviation, threshold (infinite where the prediction is inside a gap), the foot's sample
-    index and ``near`` at the foot, each over the point sets one after the other."""
-    poly, bad, spread, near, amplification = _prediction(curves, heights, sets, at)
+    index, ``near`` at the foot, and the threshold without the height-model term (step 8's: a
+    section unlike its neighbours raises that term in their predictions as much as their
+    deviations), each over the point sets one after the other."""
+    poly, bad, spread, near, amplification, model = _prediction(curves, heights, sets, at)
     offset, vertex = _polyline_offsets(list(poly), points)
     row = np.repeat(np.arange(len(points)), [len(p) for p in points])
     deviation = np.where(bad[row, vertex], np.nan, offset)
-    limit = np.maximum.reduce([np.full(len(row), CROSS_FLOOR * absolute),
+    plain = np.maximum.reduce([np.full(len(row), CROSS_FLOOR * absolute),
                                CROSS_NOISE_FACTOR * sigma * amplification[row],
                                CROSS_MODEL_FACTOR * spread[row, vertex]])
+    limit = np.maximum(plain, CROSS_HEIGHT_FACTOR * model[row, vertex])
     good = np.isfinite(deviation)
     return (np.where(good, deviation, 0.0), np.where(good, limit, np.inf), vertex,
-            near[row, vertex])
+            near[row, vertex], np.where(good, plain, np.inf))
 
 
 def _fallback_sets(cover, s: int, at: np.ndarray):
@@ -1176,8 +1210,9 @@ def _fallback(curves: _Curves, own, points, heights, untested, sigma: float, abs
 
     ``own`` as in :func:`_cross_deviations`, ``points`` each section's ordered points,
     ``untested`` per section (m,) bool (the points to test) or None. Returns per section None or
-    (deviation, threshold, vertex, nearest (m, 2): the sections next to it in the prediction),
-    over all its points, an infinite threshold where the point is not tested here.
+    (deviation, threshold, vertex, nearest (m, 2): the sections next to it in the prediction,
+    threshold without the height-model term), over all its points, an infinite threshold where
+    the point is not tested here.
     """
     n = len(points)
     c = CROSS_SECTIONS
@@ -1199,7 +1234,7 @@ def _fallback(curves: _Curves, own, points, heights, untested, sigma: float, abs
     out = [None] * n
     if not jobs:
         return out
-    deviation, threshold, where, _ = _cross_tests(
+    deviation, threshold, where, _, plain = _cross_tests(
         curves, heights, np.array([key for *_, key in jobs]), np.array([s for s, *_ in jobs]),
         [points[s][idx] for s, idx, _ in jobs], sigma, absolute)
     stop = 0
@@ -1207,11 +1242,11 @@ def _fallback(curves: _Curves, own, points, heights, untested, sigma: float, abs
         if out[s] is None:
             m = len(points[s])
             out[s] = (np.zeros(m), np.full(m, np.inf), np.zeros(m, np.int64),
-                      np.full((m, 2), -1, np.int64))
+                      np.full((m, 2), -1, np.int64), np.full(m, np.inf))
         part = slice(stop, stop + len(idx))
         stop += len(idx)
         for x, value in zip(out[s], (deviation[part], threshold[part], where[part],
-                                     key[[c - 1, c]]), strict=True):
+                                     key[[c - 1, c]], plain[part]), strict=True):
             x[idx] = value
     return out
 
@@ -1220,8 +1255,9 @@ def _cross_deviations(prepared, heights, curves: _Curves, sigma: float, absolute
     """Each point's deviation from its section as predicted by the sections around it.
 
     ``prepared`` as in :func:`find_outliers`, ``heights`` theirs, ``curves`` their curves
-    (:func:`_section_curves`). Returns per section (deviation, threshold, position, nearest), each
-    (m,) or None where the section is not tested (an infinite threshold for a point not tested);
+    (:func:`_section_curves`). Returns per section (deviation, threshold, position, nearest, the
+    threshold without the height-model term), each (m,) or None where the section is not tested
+    (an infinite threshold for a point not tested);
     ``position`` is the foot's sample index (sections' samples correspond by index), ``nearest``
     (m, 2) the sections next to the point in its prediction (the adjacent ones, or those of
     :func:`_fallback`); and per section the sample index of each of its points on its own samples
@@ -1248,10 +1284,11 @@ def _cross_deviations(prepared, heights, curves: _Curves, sigma: float, absolute
         results = _cross_tests(curves, heights, sets, tested, [points[s] for s in tested],
                                sigma, absolute)
         stops = np.cumsum([len(points[s]) for s in tested])[:-1]
-        for s, deviation, threshold, where, by_gap in zip(
+        for s, deviation, threshold, where, by_gap, plain in zip(
                 tested, *(np.split(x, stops) for x in results), strict=True):
             untested[s] = by_gap
-            out[s] = (deviation, threshold, where, np.tile([s - 1, s + 1], (len(where), 1)))
+            out[s] = (deviation, threshold, where, np.tile([s - 1, s + 1], (len(where), 1)),
+                      plain)
     # step 6: the points at or next to an adjacent section's gap, from the sections that cover
     # the place
     extra = _fallback(curves, own, points, heights, untested, sigma, absolute)
@@ -1357,9 +1394,9 @@ def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float
     n = len(cross)
     ratio = np.zeros(n)
     for k, c in enumerate(cross):
-        if c is not None and np.isfinite(c[1]).sum() > _WINDOW:
-            ok = np.isfinite(c[1])
-            ratio[k] = float(np.median(np.abs(c[0][ok]) / c[1][ok]))
+        if c is not None and np.isfinite(c[4]).sum() > _WINDOW:
+            ok = np.isfinite(c[4])
+            ratio[k] = float(np.median(np.abs(c[0][ok]) / c[4][ok]))
     high = np.flatnonzero(ratio > MISMATCH_RATIO)
     runs = [r for r in np.split(high, np.flatnonzero(np.diff(high) > 1) + 1) if r.size]
     if not runs:
