@@ -18,10 +18,10 @@ from pathlib import Path
 HERE = Path(__file__).parent
 BENCHES = ("bench_repair.py", "bench_deformation.py", "bench_surface.py", "bench_projection.py",
            "bench_sweeps.py", "bench_methods.py", "bench_speed.py", "bench_sidebyside.py",
-           "bench_post.py", "bench_outliers.py")
+           "bench_post.py", "bench_outliers.py", "bench_foreign.py")
 #: The benchmarks whose ``--quick`` writes apart from the full results.
 QUICK = ("bench_sweeps.py", "bench_methods.py", "bench_speed.py", "bench_sidebyside.py",
-         "bench_outliers.py")
+         "bench_outliers.py", "bench_foreign.py")
 
 
 def main(argv=None) -> int:

@@ -299,3 +299,12 @@ def test_cli_prints_a_summary(case, capsys):
     out = capsys.readouterr().out
     assert code == 0
     assert "repaired region" in out and "whole surface" in out
+
+
+def test_cli_quiet_prints_nothing_and_still_writes(case, capsys):
+    (case["out"] / "error.json").unlink(missing_ok=True)
+    code = main(["compare", str(case["out"]), "--design", str(case["design"]), "--n-u", "64",
+                 "--n-rows", "20", "--no-report", "--quiet"])
+    assert code == 0
+    assert capsys.readouterr().out == ""
+    assert (case["out"] / "error.json").is_file()

@@ -46,6 +46,8 @@ def add_parser(subparsers) -> None:
                    help="rows of samples up the span, about (default 250; every section height "
                    "is a row)")
     p.add_argument("--no-report", action="store_true", help="do not re-write report.html")
+    p.add_argument("--quiet", action="store_true",
+                   help="no summary lines (warnings and errors are still printed)")
     p.set_defaults(run=run)
 
 
@@ -59,6 +61,8 @@ def run(args) -> int:
     with warnings_printed("compare"):  # one line each, also before an error
         result = compare_dir(args.dir, args.design, n_u=args.n_u, n_rows=args.n_rows,
                              report=not args.no_report)
+    if args.quiet:
+        return 0
     doc = result.document
 
     def um(x):
