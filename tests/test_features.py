@@ -35,7 +35,7 @@ from hypothesis import strategies as st
 from bladerepair import bspline
 from bladerepair import features as features_module
 from bladerepair.errors import InputError
-from bladerepair.features import Features, point_features, section_features
+from bladerepair.features import Features, noses, point_features, section_features
 from bladerepair.section import find_gaps, fit_section, order_points
 from bladerepair.synth import Defect, measure, preset
 
@@ -350,3 +350,26 @@ def test_registrable_is_whether_point_features_can_register(fitted):
 def test_docstring_examples():
     failures, _ = doctest.testmod(features_module)
     assert failures == 0
+
+
+def _naca_blunt(n_side: int, t: float, chord: float = 50.0) -> np.ndarray:
+    """Ordered points of a NACA 4-digit section (thickness t, 4 % parabolic camber) with the open,
+    flat trailing edge (two corners), cosine-spaced: its sqrt(x) nose is no circle, and its
+    trailing edge no arc."""
+    x = 0.5 * (1 - np.cos(np.linspace(0, np.pi, n_side)))
+    yt = 5 * t * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x**2 + 0.2843 * x**3 - 0.1015 * x**4)
+    yc = 0.04 * (1 - (2 * x - 1) ** 2)
+    lower, upper = np.c_[x, yc - yt][1:], np.c_[x, yc + yt][::-1][:-1]
+    face = np.linspace(lower[-1], upper[0], 4)[1:-1]
+    return chord * np.vstack([[[0.0, 0.0]], lower, face, upper])
+
+
+@pytest.mark.parametrize(("n_side", "t"), [(30, 0.12), (30, 0.14), (40, 0.10)])
+def test_noses_are_the_tips_when_an_edge_circle_is_no_edge(n_side, t):
+    # a blunt trailing edge's conic is fitted to its corners: the chord O1 -> O2 pointed off the
+    # tips' direction, and a nose came out on a side (at x = 2.5 and 34.6 mm of 50, say), which
+    # twisted the loft through such sections by millimetres; the tips' direction serves there
+    sec = fit_section(_naca_blunt(n_side, t))
+    tips = sec.curve(np.array(noses(sec)))
+    assert sorted(np.round(tips[:, 0] / 50.0).tolist()) == [0.0, 1.0]
+    assert np.abs(tips[:, 0] - 25.0).min() > 24.5

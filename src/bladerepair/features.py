@@ -527,6 +527,11 @@ def sections_features(sections) -> list[Features]:
 _FEATURES_KEY = ("features",)
 
 
+#: Cosine of the largest angle between the chord direction (O1 -> O2) and the tips' direction for
+#: which :func:`noses` takes the chord's (20 degrees).
+_CHORD_AGREES = float(np.cos(np.radians(20.0)))
+
+
 def noses(section: Section) -> tuple[float, float]:
     """Parameters of the two extreme points of a section along its chord direction (O1 -> O2):
     the leading- and trailing-edge noses, found without the joins (Newton on p'(u) . d = 0).
@@ -537,13 +542,19 @@ def noses(section: Section) -> tuple[float, float]:
     height prior.
     """
     curve = section.curve
-    d = section_features(section).chord_direction
-    if d is None:  # no edge circles: the direction from u = 0 (the LE tip) to the TE part
-        d = curve(0.5 * (section.joins[1] + section.joins[2])) - curve(0.0)
-    d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
     n = 4000
     u = np.arange(n) / n
-    along = curve(u) @ d
+    ring = curve(u)
+    # tip to tip: u = 0 (the leading edge's tip) to the point farthest from it
+    tips = ring[int(np.argmax(np.linalg.norm(ring - ring[0], axis=1)))] - ring[0]
+    tips /= np.linalg.norm(tips)
+    d = section_features(section).chord_direction
+    if d is None or float(np.dot(d, tips)) < _CHORD_AGREES:
+        # no edge circles, or an edge circle that is no edge's (a blunt trailing edge's corners
+        # fitted by a circle far off): the tips' direction
+        d = tips
+    d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
+    along = ring @ d
     # both noses' Newton iterations side by side (each stops on its own step), the curve's first
     # and second derivatives at both in one evaluation
     x = [float(u[int(np.argmin(along))]), float(u[int(np.argmax(along))])]
