@@ -560,7 +560,7 @@ def test_a_place_probed_twice_is_read_as_one_point(write):
     x, y, z, *rest = lines[data_line(2, 1) - 1].split(",")[1:]
     lines.append(",".join(["2", f"{float(x) + 0.003:.6f}", y, z, *rest]))
     with pytest.warns(InputWarning, match=r"section 2: lines 14 and 23 are 0\.003 mm apart, "
-                      r"under 0\.05 of .* read as one place probed twice, at their mean"):
+                      r"under 5 % of their .* read as one place probed twice, at their mean"):
         m = read_measurements(write(lines))
     assert [len(p) for p in m.points] == [N_RING, N_RING]
     assert m.rows[1].tolist() == list(range(13, 23))             # the first line kept

@@ -1017,8 +1017,8 @@ def _repeats(label, section_ids, points, inverse, lines, fraction: float):
     warnings.warn(
         InputWarning(
             f"{label}: section {section_ids[inverse[k]]}: lines {a} and {b} are "
-            f"{distance[k, 1]:.3g} mm apart, under {fraction:g} of the distance to the next points "
-            f"({distance[k, 3]:.3g} mm): read as one place probed twice, at their mean"
+            f"{distance[k, 1]:.3g} mm apart, under {100 * fraction:g} % of their distance to the "
+            f"next points ({distance[k, 3]:.3g} mm): read as one place probed twice, at their mean"
             + (f" ({more} more such group{'s' if more > 1 else ''} in the file)" if more else "")
         ),
         stacklevel=4,
