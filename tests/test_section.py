@@ -100,7 +100,11 @@ class DiskAirfoil:
         self.le_arc = (a, b + 2 * np.pi if b < a else b)
         a, b = np.arctan2(lo1[1], lo1[0]), np.arctan2(up1[1], up1[0])
         self.te_arc = (a, b + 2 * np.pi if b < a else b)
-        sig = brentq(lambda x: self.dh(x), 1e-6, 0.999)
+        # the thickest place: the interior maximum of h (a trailing-edge radius above the leading
+        # edge's leaves h rising again at the very end)
+        grid = np.linspace(1e-6, 0.999, 2001)
+        k = int(np.argmax(self.h(grid)))
+        sig = brentq(lambda x: self.dh(x), grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)])
         self.max_thickness = 2 * self.h(sig)
         self.max_center = self._tf(self.camber(np.array([sig * self.length]))[0])[0]
 
@@ -398,6 +402,25 @@ def synthetic_sections():
             secs.append(fit_section(pts[perm], height=heights[k]))
         out[name] = (m, secs)
     return out
+
+
+@pytest.mark.parametrize("shape", [
+    DiskAirfoil(chord=50, camber_deg=30, r_le=0.2, r_te=0.4, h_max=2.5),
+    DiskAirfoil(chord=50, camber_deg=10, r_le=0.2, r_te=0.35, h_max=2.0),
+    DiskAirfoil(chord=40, camber_deg=50, r_le=0.3, r_te=0.45, h_max=3.0),
+    DiskAirfoil(chord=60, camber_deg=20, r_le=0.25, r_te=0.5, h_max=2.0),
+])
+@pytest.mark.parametrize("n_side", [20, 40])
+def test_a_sharper_leading_edge_still_leads(shape, n_side):
+    # compressor sections whose trailing-edge circle is the larger: the blunter edge was taken
+    # for the leading edge in all 12 of these fits (so the sides swapped names too); the edge
+    # nearer the area centroid leads (the thickness is in the front half)
+    sec = fit_section(shape.cmm(n_side=n_side, n_le=9, n_te=9))
+    le, te = shape._tf(shape.le_c)[0], shape._tf(shape.te_c)[0]
+    tip = sec.curve(0.0)
+    assert np.linalg.norm(tip - le) < np.linalg.norm(tip - te)
+    assert np.linalg.norm(tip - le) < 2 * shape.r_le
+    assert sec.part_names == ("leading_edge", "pressure", "trailing_edge", "suction")
 
 
 @pytest.mark.parametrize("reach", [0.2, 0.4, 0.5, 0.6])

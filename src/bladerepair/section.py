@@ -280,6 +280,9 @@ _EDGE_MAX_DEPTH = 0.2
 #: A step between consecutive points is a gap when it exceeds this many times the larger of the
 #: median steps just before and just after it (``find_gaps``).
 GAP_FACTOR = 3.0
+#: The edge nearer the section's area centroid is the leading edge where its distance is under this
+#: fraction of the other's (airfoils are thickest in their front half); else the blunter edge.
+CENTROID_DECIDES = 0.9
 _GAP_WINDOW = 4
 #: A step that skips an edge's nose is short (about the local thickness, which may be less than
 #: the side spacing) but turns the outline by most of 180 degrees at its two ends. It is a gap from
@@ -2055,9 +2058,11 @@ def fit_section(points2, *, height: float = 0.0, exponent: float = 0.5,
         ``tol.duplicate`` rejects coincident points.
     leading_edge_near : (2,) float, optional
         A point near the leading edge (e.g. a neighbouring section's O1): the nearer edge is then
-        the leading edge. Without it the leading edge is the blunter edge (larger radius); when the
-        two radii are within 10 %, the edge nearer the section's area centroid (airfoils are
-        thickest in their front half).
+        the leading edge. Without it the leading edge is the edge nearer the section's area
+        centroid (airfoils are thickest in their front half) where that one is clearly nearer
+        (:data:`CENTROID_DECIDES`), else the blunter edge (larger radius; the nearer one when the
+        radii are within 10 %). (The blunter edge came first until a compressor section with the
+        larger trailing-edge circle was named the wrong way round, and its sides with it.)
 
     Returns
     -------
@@ -2238,14 +2243,20 @@ def _split_at(ordered: np.ndarray, edges: list, shapes: list, *, height: float, 
     m = len(ordered)
     radii = [None if shape is None else shape.radius if isinstance(shape, Circle)
              else _across(shape, ordered[e.tip % m]) for e, shape in zip(edges, shapes, strict=True)]
+    # airfoils are thickest, so heaviest, in their front half: the edge nearer the area centroid
+    # leads where the centroid is clearly nearer one (under 0.9 of the distance to the other);
+    # else the blunter edge
+    to_centroid = [float(np.linalg.norm(ordered[e.tip % m] - _polygon_centroid(ordered)))
+                   for e in edges]
     if leading_edge_near is not None:
         near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
         le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - near) for e in edges]))
+    elif min(to_centroid) < CENTROID_DECIDES * max(to_centroid):
+        le = int(np.argmin(to_centroid))
     elif None not in radii and max(radii) > 1.1 * min(radii):
         le = int(np.argmax(radii))
-    else:  # radii alike or unknown: airfoils are thickest, so heaviest, in their front half
-        centroid = _polygon_centroid(ordered)
-        le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - centroid) for e in edges]))
+    else:
+        le = int(np.argmin(to_centroid))
     e_le, e_te = edges[le], edges[1 - le]
     # u = 0 at the leading edge's tip, inside the leading-edge part
     shift = e_le.tip if e_le.start < e_le.tip < e_le.stop else (e_le.start + e_le.stop) // 2
