@@ -73,10 +73,10 @@ predictor is good, hence the regular windows and the allowances.
    sides (largest, turbine with jittered positions); 1 + 1 or one-sided extrapolation from 2
    sections 120-740 at the fan's edges, so those are not used. The model term is for blades no
    preset resembles: on independent NACA-thickness blades (``bench/bench_foreign.py``: noses
-   that are not circles, sections 10-26 mm apart) the cubic missed clean sections by 36-207 µm,
-   and 9, 13 and 17 clean points were flagged on three blades with a leading-edge band at 2 µm
-   noise (the band's curves bridge the missing noses, which moves their nose-to-nose
-   correspondence), 3 on one with sections 21 and 26 mm apart; with it 0, 0, 1 and 0. It costs
+   that are not circles, sections 10-26 mm apart) clean points 35-207 µm from the cubic were
+   flagged: 9, 13 and 17 on three blades with a leading-edge band at 2 µm noise (the band's
+   curves bridge the missing noses, which moves their nose-to-nose correspondence), 3 and 4 on
+   two draws of one with sections 21 and 26 mm apart; with it 0, 0, 1 and 0, 0. It costs
    the presets' bench 3 / 2 / 3 of 55 joins and 0 / 3 / 0 of 30 gap ends (sparse case, 1 / 2 /
    5 µm): it raises the threshold where the correspondence of the joins moves with height.
 6. **Sections that cover the place.** In a band of defective sections the adjacent sections
@@ -169,9 +169,9 @@ edges are not. It would need edge runs that survive an outlier and 5 µm noise (
 the suspect left out, or taken from the adjacent sections) and a threshold from the conic's own
 residuals.
 
-Without step 6, on the same draws (measured before the height-model term of step 5): the same but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30;
-now 29, 26, 12); at 5 µm the cross-section noise term (5.5 sigma times an amplification of
-1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
+Without step 6, on the same draws (measured before the height-model term of step 5): the same
+but sparse gap ends 20 / 20 / 13 % (6, 6, 4 of 30; now 29, 26, 12); at 5 µm the cross-section
+noise term (5.5 sigma times an amplification of 1.5-2.3) is near the outlier's size. The harsh case's gap ends stay at 1 of 16: every
 section's outliers there widen the spread of the covering sections (thresholds 40-115 µm).
 Without step 7: the same but harsh side 2832 / 2818 / 2360 of 2939 (now 2832 / 2817 / 2355),
 edge 453 / 452 / 391 of 648 (453 / 452 / 390), join 324 / 299 / 124 of 880 (318 / 293 / 118);

@@ -280,9 +280,6 @@ _EDGE_MAX_DEPTH = 0.2
 #: A step between consecutive points is a gap when it exceeds this many times the larger of the
 #: median steps just before and just after it (``find_gaps``).
 GAP_FACTOR = 3.0
-#: The edge nearer the section's area centroid is the leading edge where its distance is under this
-#: fraction of the other's (airfoils are thickest in their front half); else the blunter edge.
-CENTROID_DECIDES = 0.9
 _GAP_WINDOW = 4
 #: A step that skips an edge's nose is short (about the local thickness, which may be less than
 #: the side spacing) but turns the outline by most of 180 degrees at its two ends. It is a gap from
@@ -2235,6 +2232,11 @@ def _edge_searches(ordered: np.ndarray, t: np.ndarray, gaps) -> list:
     return [_best_edge(ordered, tip, gaps, ok) for tip, ok in zip(tips, allowed, strict=True)]
 
 
+#: The edge nearer the section's area centroid is the leading edge where its distance is under this
+#: fraction of the other's (airfoils are thickest in their front half); else the blunter edge.
+CENTROID_DECIDES = 0.9
+
+
 def _split_at(ordered: np.ndarray, edges: list, shapes: list, *, height: float, exponent: float,
               leading_edge_near=None) -> tuple[Section, int]:
     """:func:`_split` of ordered points whose two edges (the results of ``_edge_searches``)
@@ -2246,8 +2248,8 @@ def _split_at(ordered: np.ndarray, edges: list, shapes: list, *, height: float, 
     # airfoils are thickest, so heaviest, in their front half: the edge nearer the area centroid
     # leads where the centroid is clearly nearer one (under 0.9 of the distance to the other);
     # else the blunter edge
-    to_centroid = [float(np.linalg.norm(ordered[e.tip % m] - _polygon_centroid(ordered)))
-                   for e in edges]
+    centroid = _polygon_centroid(ordered)
+    to_centroid = [float(np.linalg.norm(ordered[e.tip % m] - centroid)) for e in edges]
     if leading_edge_near is not None:
         near = np.asarray(leading_edge_near, dtype=np.float64).reshape(2)
         le = int(np.argmin([np.linalg.norm(ordered[e.tip % m] - near) for e in edges]))

@@ -20,6 +20,8 @@ the line or section, says what is wrong and how to fix it:
 Line numbers are physical, 1-based lines of the file, as an editor shows them. Where several rows
 are wrong, the first one in the file is reported; then, section by section, in this order: mixed
 status, too few points, duplicate points, not planar; then the order of the section heights.
+Points of a section closer together than ``tol.repeat`` of their distance to the next points are
+one place probed twice: read as one, at their mean, with an :class:`InputWarning`.
 The text is read once and converted column by column with NumPy: 1e5 rows take well under a
 second.
 """
@@ -907,7 +909,8 @@ def read_measurements(
     Warns
     -----
     InputWarning
-        Naming the columns that are ignored.
+        Naming the columns that are ignored, and the lines of a place probed twice (read as one
+        point).
 
     Examples
     --------
@@ -960,7 +963,6 @@ def read_measurements(
 
 def _line_list(lines: np.ndarray) -> str:
     return ", ".join(str(x) for x in np.sort(lines).tolist())
-
 
 
 def _grouped(ids: np.ndarray):
