@@ -222,3 +222,20 @@ def test_sections_fitted_together_are_those_fitted_alone(damaged, monkeypatch):
         for fit in (batched[k],) if k == 4 else (batched[k], failing[k]):
             assert np.array_equal(fit.curve.c, alone.curve.c)
             assert np.array_equal(fit.joins, alone.joins) and fit.part_names == alone.part_names
+
+
+def test_density_warnings_are_one_line_a_verdict():
+    from bladerepair.repair import _density_messages
+
+    one = _density_messages({"too few": [(3, 9, 12, 24)]}, "pressure", 10.0)
+    assert one == ["section 3: 9 points on the pressure part, too few for a 10.00 mm defect "
+                   "(take 12-24)"]
+    many = _density_messages({"too many": [(1, 50, 11, 21), (2, 52, 12, 23), (3, 68, 12, 24),
+                                           (7, 50, 10, 20)],
+                              "too few": [(9, 5, 8, 16), (10, 6, 9, 18)]}, "suction", 12.5)
+    assert many == [
+        "sections 1-3, 7: 50-68 points on the suction part, too many for a 12.50 mm defect "
+        "(take at most 20-24, by section: summary.json has each)",
+        "sections 9-10: 5-6 points on the suction part, too few for a 12.50 mm defect "
+        "(take at least 8-9, by section: summary.json has each)",
+    ]

@@ -453,6 +453,42 @@ def _loft_fill(prior, rows, *, exponent, tol) -> list:
     return out
 
 
+def _density_messages(off: dict, part: str, l0: float) -> list[str]:
+    """One message per verdict of the density check (``too few`` / ``too many``): per section
+    where one section has it, else one line for all of them (each section's count and range are
+    in summary.json), so that a file measured densely all over warns once, not once a section."""
+    out = []
+    for verdict, rows in off.items():
+        if len(rows) == 1:
+            (sid, m, lo, hi), = rows
+            out.append(f"section {sid}: {m} points on the {part} part, {verdict} for a {l0:.2f} mm "
+                       f"defect (take {lo}-{hi})")
+            continue
+        sids, ms, los, his = zip(*rows, strict=True)
+        bound = (f"at least {_span(los)}" if verdict == "too few" else f"at most {_span(his)}")
+        out.append(f"sections {_id_list(sids)}: {_span(ms)} points on the {part} part, {verdict} "
+                   f"for a {l0:.2f} mm defect (take {bound}, by section: summary.json has each)")
+    return out
+
+
+def _span(values) -> str:
+    """``a-b`` of the smallest and largest value, or ``a`` if they are equal."""
+    lo, hi = min(values), max(values)
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def _id_list(ids) -> str:
+    """Ascending section ids with runs of consecutive ones shortened: ``1-4, 7, 9-11``."""
+    ids = [int(i) for i in ids]
+    runs, start = [], 0
+    for k in range(1, len(ids) + 1):
+        if k == len(ids) or ids[k] != ids[k - 1] + 1:
+            a, b = ids[start], ids[k - 1]
+            runs.append(str(a) if a == b else f"{a}-{b}")
+            start = k
+    return ", ".join(runs)
+
+
 def _prior_sections(defective, below: int, above: int) -> list[int]:
     """Indices of the intact sections nearest a band, up to :data:`PRIOR_SECTIONS_PER_SIDE` each
     side: the sections of its height prior."""
@@ -701,6 +737,7 @@ def repair_blade(
         for lo, hi in _gap_intervals(feet[b].u, gaps[b]):
             band_l0.append((b, lo, hi, bspline.arc_length(sec.curve, lo, lo + (hi - lo) % 1.0)))
     widest = max(band_l0, key=lambda x: x[3]) if band_l0 else None
+    off_density = {}  # verdict -> (section id, m, m_min, m_max) of the sections it is
     for idx in range(n):
         if idx in results:
             r = results[idx]
@@ -719,10 +756,8 @@ def repair_blade(
             density = point_bounds(sec.part_length(part_name), l0, degree=bspline.DEGREE)
             m = _count_on_part(sec, ordered[idx], feet[idx].u, part_name)
             if density.verdict(m) != "ok":
-                messages.append(
-                    f"section {ids[idx]}: {m} points on the {part_name} part, "
-                    f"{density.verdict(m)} for a {l0:.2f} mm defect (take "
-                    f"{density.m_min_int}-{density.m_max_int})")
+                off_density.setdefault(density.verdict(m), []).append(
+                    (ids[idx], m, density.m_min_int, density.m_max_int))
         residual = float(feet[idx].distance.max())
         out.append(SectionRepair(
             section_id=ids[idx], status=status, height=float(measurement.heights[idx]),
@@ -737,6 +772,9 @@ def repair_blade(
             density=density, density_points=m, defect_part=part_name,
             gaps=_gap_intervals(feet[idx].u, gaps[idx]) if status == REPAIRED else (),
         ))
+    if off_density:
+        messages += _density_messages(off_density, _part_at(results[widest[0]]["section"],
+                                      _interval_midpoint(widest[1], widest[2])), widest[3])
     timings["density"] = time.perf_counter() - t0
     return RepairResult(frame=frame, sections=tuple(out), mode=mode, status_detected=detected,
                         timings=timings, messages=tuple(messages))
