@@ -296,8 +296,11 @@ def test_loft_of_sections_needs_their_parts_in_one_order():
                         part_names=("leading_edge", "suction", "trailing_edge", "pressure"))
     b = SimpleNamespace(curve=c, height=5.0, joins=joins,
                         part_names=("leading_edge", "pressure", "trailing_edge", "suction"))
-    with pytest.raises(InputError, match="different orders"):
-        loft([a, b], n_u=64)
+    c3 = SimpleNamespace(**{**vars(a), "height": 10.0})
+    with pytest.raises(InputError, match=r"the section at height 5 mm names its parts leading_edge, "
+                       r"pressure, trailing_edge, suction round the section, the other 2 "
+                       r"leading_edge, suction, trailing_edge, pressure: "):
+        loft([a, b, c3], n_u=64)
     same = SimpleNamespace(**{**vars(b), "part_names": a.part_names})
     assert loft([a, same], n_u=64, correspondence="joins").joins_u.shape == (4,)
 

@@ -181,7 +181,10 @@ def run_repair(
             from bladerepair.surface import loft
 
             t0 = time.perf_counter()
-            lofted = loft([rep.section for rep in result.sections], result.frame)
+            try:
+                lofted = loft([rep.section for rep in result.sections], result.frame)
+            except InputError as error:  # the loft's sections are the file's: name it
+                raise InputError(f"{measured}: {error}") from None
             timings["loft"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             for name, writer in (("surface.step", write_step), ("surface.igs", write_iges),

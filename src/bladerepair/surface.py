@@ -1490,10 +1490,18 @@ def loft(sections, frame: Frame | None = None, *, correspondence: str = "noses",
         As :func:`loft_sections`, and if the sections' ``part_names`` differ.
     """
     sections = list(sections)
-    names = {tuple(getattr(s, "part_names", ())) for s in sections}
-    if len(names) > 1:
+    orders = [tuple(getattr(s, "part_names", ())) for s in sections]
+    if len(set(orders)) > 1:
         # The same join index must be the same boundary on every section (joins_u relies on it).
-        raise InputError(f"the sections' parts come in different orders: {sorted(names)}")
+        usual = max(set(orders), key=orders.count)
+        odd = [f"{s.height:.6g}" for s, o in zip(sections, orders, strict=True) if o != usual]
+        other = next(o for o in orders if o != usual)
+        raise InputError(
+            f"the section{'s' if len(odd) > 1 else ''} at height {', '.join(odd)} mm "
+            f"name{'' if len(odd) > 1 else 's'} its parts {', '.join(other)} round the section, "
+            f"the other {len(orders) - len(odd)} {', '.join(usual)}: a section whose sides or "
+            "edges are named the other way round; check its points (a gross outlier, a missing "
+            "edge) or measure it again")
     if correspondence == "noses":
         from bladerepair.features import noses
 
