@@ -250,8 +250,10 @@ def _chain(references: Section, band_points, band_features, *, mode, tol):
 
 #: Fill points per measured spacing in a gap filled from the height prior (see :func:`_prior_fill`).
 PRIOR_FILL_DENSITY = 3
-#: Intact sections on each side of a band that the height prior interpolates (cubic with 2 + 2).
-PRIOR_SECTIONS_PER_SIDE = 2
+#: Intact sections on each side of a band that the height prior fits (a least-squares cubic in
+#: height through 3 + 3; through 2 + 2, the interpolating cubic, the intact sections' probe noise
+#: reached the gap amplified ~6x on the bench's NACA-thickness blades; see :class:`_HeightPrior`).
+PRIOR_SECTIONS_PER_SIDE = 3
 #: Corresponding points per side (nose to nose) of the height prior.
 _PRIOR_SAMPLES = 300
 
@@ -260,14 +262,25 @@ class _HeightPrior:
     """The blade's height trend through intact sections: the section predicted at any height.
 
     Each intact section is sampled at the same fractions of arc length along each side, from one
-    nose to the other (:func:`bladerepair.features.noses`; fractions denser near the noses); corresponding samples are
-    interpolated in height by the polynomial through the sections (cubic with 2 + 2, linear with
-    1 + 1), and the predicted samples by a closed quintic. Why not ``surface.loft``: its
-    correspondence runs between the joins, which move by a point from section to section when the
-    edge runs are found in 5 µm noise, and the side names can flip there; measured at 5 µm noise
-    the loft's prediction was 160-390 µm off at the turbine's leading edge, this one 17-25 µm (at
-    1 µm the two agree to 0.2 µm). The noses are matched to the first section's by position, so a
-    section whose edges are labelled the other way round still lines up.
+    nose to the other (:func:`bladerepair.features.noses`; fractions denser near the noses);
+    corresponding samples are fitted in height by a cubic, least squares where there are more than
+    4 sections (3 + 3), else the polynomial through them (cubic with 2 + 2, linear with 1 + 1), and
+    the predicted samples interpolated by a closed quintic.
+
+    Least squares through 3 + 3 rather than the cubic through 2 + 2: the intact sections' curves
+    carry their probe noise, which the interpolating cubic passes on amplified. Measured
+    (``bench/bench_repair.py``, 1 µm noise, largest gap error): on the side bands 2.2-3.9 µm
+    against 3.3-4.3 (4 of 6 better, 2 worse by 0.1 µm); across the leading edge compressor /
+    turbine / fan 18.6 / 23.6 / 34.2 against 17.0 / 26.3 / 29.3 (the fan's edge changes faster in
+    height than a cubic through 6 sections follows); on ``bench/bench_foreign.py``'s blades (2 µm,
+    seed 1) 7.4 / 12.4 / 13.8 against 11.7 / 13.6 / 18.3 µm (pressure / suction / leading edge).
+
+    Why not ``surface.loft``: its correspondence runs between the joins, which move by a point from
+    section to section when the edge runs are found in 5 µm noise, and the side names can flip
+    there; measured at 5 µm noise the loft's prediction was 160-390 µm off at the turbine's
+    leading edge, this one 17-25 µm (at 1 µm the two agree to 0.2 µm). The noses are matched to
+    the first section's by position, so a section whose edges are labelled the other way round
+    still lines up.
     """
 
     def __init__(self, sections):
@@ -290,8 +303,12 @@ class _HeightPrior:
 
     def __call__(self, height: float) -> BSpline:
         h = self.heights
-        w = np.array([np.prod([(height - h[j]) / (h[i] - h[j]) for j in range(len(h)) if j != i])
-                      for i in range(len(h))])
+        if len(h) > 4:  # the least-squares cubic's weights, in centred and scaled heights
+            x = (h - h.mean()) / np.ptp(h)
+            w = np.vander([(height - h.mean()) / np.ptp(h)], 4)[0] @ np.linalg.pinv(np.vander(x, 4))
+        else:
+            w = np.array([np.prod([(height - h[j]) / (h[i] - h[j]) for j in range(len(h)) if j != i])
+                          for i in range(len(h))])
         return bspline.interpolate_closed(np.einsum("s,snd->nd", w, self.samples))
 
 
