@@ -500,8 +500,7 @@ def _id_list(ids) -> str:
     runs, start = [], 0
     for k in range(1, len(ids) + 1):
         if k == len(ids) or ids[k] != ids[k - 1] + 1:
-            a, b = ids[start], ids[k - 1]
-            runs.append(str(a) if a == b else f"{a}-{b}")
+            runs.append(_span((ids[start], ids[k - 1])))
             start = k
     return ", ".join(runs)
 
@@ -754,6 +753,9 @@ def repair_blade(
         for lo, hi in _gap_intervals(feet[b].u, gaps[b]):
             band_l0.append((b, lo, hi, bspline.arc_length(sec.curve, lo, lo + (hi - lo) % 1.0)))
     widest = max(band_l0, key=lambda x: x[3]) if band_l0 else None
+    defect_part = None  # the part the widest gap lies on: every section's density is judged there
+    if widest is not None:
+        defect_part = _part_at(results[widest[0]]["section"], _interval_midpoint(*widest[1:3]))
     off_density = {}  # verdict -> (section id, m, m_min, m_max) of the sections it is
     for idx in range(n):
         if idx in results:
@@ -766,12 +768,10 @@ def repair_blade(
             sec = sections[idx]
             r = None
             status = INTACT
-        density = part_name = m = None
+        density = m = None
         if widest is not None:
-            b, lo, hi, l0 = widest
-            part_name = _part_at(results[b]["section"], _interval_midpoint(lo, hi))
-            density = point_bounds(sec.part_length(part_name), l0, degree=bspline.DEGREE)
-            m = _count_on_part(sec, ordered[idx], feet[idx].u, part_name)
+            density = point_bounds(sec.part_length(defect_part), widest[3], degree=bspline.DEGREE)
+            m = _count_on_part(sec, ordered[idx], feet[idx].u, defect_part)
             if density.verdict(m) != "ok":
                 off_density.setdefault(density.verdict(m), []).append(
                     (ids[idx], m, density.m_min_int, density.m_max_int))
@@ -786,12 +786,11 @@ def repair_blade(
             uncertainty=None if r is None else r["uncertainty"],
             method=INTERPOLATED if r is None else r["method"],
             references=() if r is None else r["references"],
-            density=density, density_points=m, defect_part=part_name,
+            density=density, density_points=m, defect_part=defect_part,
             gaps=_gap_intervals(feet[idx].u, gaps[idx]) if status == REPAIRED else (),
         ))
     if off_density:
-        messages += _density_messages(off_density, _part_at(results[widest[0]]["section"],
-                                      _interval_midpoint(widest[1], widest[2])), widest[3])
+        messages += _density_messages(off_density, defect_part, widest[3])
     timings["density"] = time.perf_counter() - t0
     return RepairResult(frame=frame, sections=tuple(out), mode=mode, status_detected=detected,
                         timings=timings, messages=tuple(messages))

@@ -991,22 +991,26 @@ def _check_counts(label, section_ids, counts, groups, lines) -> None:
         )
 
 
-def _repeats(label, section_ids, points, inverse, lines, fraction: float):
-    """Points of a section closer together than ``fraction`` of the distance to the third-nearest
-    point: one place probed twice (or more). None if there are none, else (the rows kept: the
-    first of each group, a mask; each row's group). One InputWarning names the first pair met
-    reading the file and counts the rest."""
-    if fraction <= 0.0:
-        return None
-    # the section index as a fourth coordinate, farther apart than any two points of one section
+def _section_neighbours(points: np.ndarray, inverse: np.ndarray):
+    """(distance, index) (N, 4) of each point's 4 nearest points within its own section (itself
+    among them; every section has at least 10 points): the section index as a fourth
+    coordinate, farther apart than any two points of one section."""
     far = 4.0 * (float(np.ptp(points, axis=0).max()) + 1.0)
     tree_points = np.c_[points, inverse * far]
-    distance, neighbour = cKDTree(tree_points).query(tree_points, k=4)
+    return cKDTree(tree_points).query(tree_points, k=4)
+
+
+def _repeats(label, section_ids, inverse, lines, distance, neighbour, fraction: float):
+    """Points of a section closer together than ``fraction`` of the distance to the third-nearest
+    point (``distance``, ``neighbour``: :func:`_section_neighbours`): one place probed twice (or
+    more). None if there are none, else (the rows kept: the first of each group, a mask; each
+    row's group). One InputWarning names the first pair met reading the file and counts the
+    rest."""
     i = np.flatnonzero(distance[:, 1] < fraction * distance[:, 3])
     if not i.size:
         return None
     j = neighbour[i, 1]
-    n = len(points)
+    n = len(distance)
     _, group = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)),
                                     directed=False)
     first = np.full(group.max() + 1, n)
@@ -1070,14 +1074,12 @@ def _assemble(
 
     _check_counts(label, section_ids, counts, groups, lines)
 
-    # duplicate points: nearest neighbour within the section. The section index as a fourth
-    # coordinate, spaced wider than the tolerance, keeps points of different sections apart.
+    # duplicate points and places probed twice: the nearest points within the section
+    neighbours = None
+    if tol.duplicate > 0.0 or tol.repeat > 0.0:
+        neighbours = _section_neighbours(points, inverse)
     if tol.duplicate > 0.0:
-        spacing = 1.0 + 2.0 * tol.duplicate
-        tree_points = np.c_[points, inverse * spacing]
-        distance, neighbour = cKDTree(tree_points).query(
-            tree_points, k=2, distance_upper_bound=tol.duplicate
-        )
+        distance, neighbour = neighbours
         own = neighbour[:, 0] == np.arange(len(points))
         d = np.where(own, distance[:, 1], distance[:, 0])
         j = np.where(own, neighbour[:, 1], neighbour[:, 0])
@@ -1094,7 +1096,8 @@ def _assemble(
             )
 
     # one place probed twice: read as one point
-    repeats = _repeats(label, section_ids, points, inverse, lines, tol.repeat)
+    repeats = None if tol.repeat <= 0.0 else _repeats(label, section_ids, inverse, lines,
+                                                       *neighbours, tol.repeat)
     if repeats is not None:
         keep, group = repeats
         points = _group_means(points, group, keep)
