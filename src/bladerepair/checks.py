@@ -351,7 +351,10 @@ def curve_crossing(curve, *, samples_per_span: int = 24) -> tuple | None:
     True
     """
     n = max(2000, samples_per_span * (len(curve.t) - 2 * curve.k - 1))
-    u = np.linspace(0.0, 1.0, n, endpoint=False)
+    # samples half a step off the parameter's start: a curve crossing itself at u = 0 (the point
+    # the fit starts from; a symmetric test curve) would otherwise have a sample vertex on both
+    # branches there, which the proper-crossing test leaves to rounding
+    u = (np.arange(n) + 0.5) / n
     lo, hi = curve.t[curve.k], curve.t[-curve.k - 1]
     p = np.asarray(curve(lo + (hi - lo) * u), dtype=np.float64)[:, :2]
     if not np.isfinite(p).all():
