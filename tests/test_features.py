@@ -40,6 +40,7 @@ from bladerepair.section import find_gaps, fit_section, order_points
 from bladerepair.synth import Defect, measure, preset
 
 sys.path.insert(0, str(Path(__file__).parent))
+from naca import naca_sides  # noqa: E402
 from test_section import SHAPES, BentEllipse  # noqa: E402  (the analytic sections)
 
 PRESETS = ("compressor", "turbine", "fan")
@@ -356,10 +357,8 @@ def _naca_blunt(n_side: int, t: float, chord: float = 50.0) -> np.ndarray:
     """Ordered points of a NACA 4-digit section (thickness t, 4 % parabolic camber) with the open,
     flat trailing edge (two corners), cosine-spaced: its sqrt(x) nose is no circle, and its
     trailing edge no arc."""
-    x = 0.5 * (1 - np.cos(np.linspace(0, np.pi, n_side)))
-    yt = 5 * t * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x**2 + 0.2843 * x**3 - 0.1015 * x**4)
-    yc = 0.04 * (1 - (2 * x - 1) ** 2)
-    lower, upper = np.c_[x, yc - yt][1:], np.c_[x, yc + yt][::-1][:-1]
+    lower, upper = naca_sides(0.5 * (1 - np.cos(np.linspace(0, np.pi, n_side))), t)
+    lower, upper = lower[1:], upper[::-1][:-1]
     face = np.linspace(lower[-1], upper[0], 4)[1:-1]
     return chord * np.vstack([[[0.0, 0.0]], lower, face, upper])
 

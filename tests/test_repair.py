@@ -14,6 +14,7 @@ from bladerepair.io.measurement import read_measurements
 from bladerepair.repair import detect_defective, repair_blade
 from bladerepair.section import order_points
 from bladerepair.synth import Defect, preset, simulate_to_files
+from naca import naca_sides
 
 # The paper reaches 0.025 mm in the repaired region; its own CMM accuracy is 0.001 mm.
 PAPER_LIMIT = 0.025
@@ -239,3 +240,53 @@ def test_density_warnings_are_one_line_a_verdict():
         "sections 9-10: 5-6 points on the suction part, too few for a 12.50 mm defect "
         "(take at least 8-9, by section: summary.json has each)",
     ]
+
+
+def _blunt_blade(path, noise: float = 0.001):
+    """A 9-section NACA blade (thickness 12 -> 16 %, chord 50 mm, twisted 8 degrees) with the open,
+    flat trailing edge, nothing on its face but the corners; sections 4-6 miss x = 15-25 mm of the
+    lower side. Writes the measurement; returns the exact section at a height (dense points)."""
+    heights = np.linspace(0.0, 80.0, 9)
+
+    def exact(z, x):
+        lower, upper = naca_sides(x, 0.12 + 0.0005 * z)
+        pts = 50.0 * np.vstack([lower[1:], upper[::-1][:-1]])
+        a = np.radians(0.1 * z)
+        return pts @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+
+    x = np.r_[np.linspace(0.0, np.sqrt(0.968), 70) ** 2, 0.968 + 0.004 * np.arange(1, 9)]
+    rng = np.random.default_rng(3)
+    rows = ["section,status,x,y,z"]
+    for k, z in enumerate(heights, start=1):
+        pts = exact(z, x)
+        pts = pts + rng.normal(0.0, noise, pts.shape)
+        bad = 4 <= k <= 6
+        if bad:
+            keep = ~((pts[:, 0] > 15.0) & (pts[:, 0] < 25.0) & (np.arange(len(pts)) < len(x) - 1))
+            pts = pts[keep]
+        status = "defective" if bad else "intact"
+        rows += [f"{k},{status},{p[0]:.6f},{p[1]:.6f},{z:.3f}" for p in pts[rng.permutation(len(pts))]]
+    path.write_text("\n".join(rows) + "\n")
+    dense = np.r_[np.linspace(0.0, 1.0, 20001)]
+    return lambda z: np.vstack([exact(z, dense), exact(z, dense)[:1]])  # closed by the face
+
+
+def test_a_blunt_trailing_edge_is_repaired(tmp_path):
+    # the face of a flat trailing edge is a "gap" of find_gaps on every section (its nose rule);
+    # in the defective sections the height prior filled it, a spike through the corner, and the
+    # repair stopped at a curve crossing itself (exit 2); only the defect's gap is filled now
+    from scipy.spatial import cKDTree
+
+    exact = _blunt_blade(tmp_path / "measured.csv")
+    assert main(["repair", str(tmp_path / "measured.csv"), "--out", str(tmp_path / "out"),
+                 "--quiet", "--no-surface"]) == 0
+    result = repair_blade(read_measurements(tmp_path / "measured.csv"))
+    for rep in result.repaired:
+        assert rep.method == "height prior"
+        ring = exact(rep.height)
+        # distance to the exact outline, face included (a dense polyline, its segments 2.5 µm)
+        seg = np.linspace(ring[:-1], ring[1:], 10, axis=1).reshape(-1, 2)
+        curve = rep.section.sample(4000)
+        dist = cKDTree(seg).query(curve)[0]
+        gap = (curve[:, 0] > 15.0) & (curve[:, 0] < 25.0) & (curve[:, 1] < 0.0)
+        assert dist[gap].max() < PAPER_LIMIT

@@ -52,14 +52,17 @@ from bladerepair.section import (
     Circle,
     Ellipse,
     Section,
+    defect_gaps,
     edge_shape,
     find_gaps,
     fit_circle,
     fit_ellipse,
     fit_section,
+    nearest_intact,
     order_points,
 )
 from bladerepair.synth import Defect, measure, preset
+from naca import naca_sides
 
 # --- analytic sections ---------------------------------------------------------------------------
 
@@ -903,3 +906,47 @@ def test_row_interpolation_is_np_interp_bit_for_bit():
     for s in range(5):
         for e in range(2):
             assert np.array_equal(got[s, :, e], np.interp(x[s], xp[s], fp[s, :, e]))
+
+
+def _blunt_tail(t: float, chord: float = 50.0, cut=None) -> np.ndarray:
+    """Points of a NACA 4-digit section (thickness t, 4 % camber) with the open, flat trailing
+    edge and nothing on its face but the corners, the last 1.6 mm of each side every 0.2 mm: the
+    nose rule of find_gaps fires at the face. ``cut``: (x0, x1) mm of the lower side left out."""
+    lower, upper = naca_sides(np.r_[np.linspace(0.0, np.sqrt(0.968), 70) ** 2,
+                                    0.968 + 0.004 * np.arange(1, 9)], t)
+    lower, upper = chord * lower[1:], chord * upper[::-1][:-1]
+    if cut is not None:
+        lower = lower[~((lower[:, 0] > cut[0]) & (lower[:, 0] < cut[1]))]
+    p = np.vstack([[[0.0, 0.0]], lower, upper])
+    order, _, camber = section_module._order(p)
+    return p[order], camber
+
+
+@pytest.mark.parametrize("t", [0.12, 0.15, 0.20])  # faces of 0.13-0.21 mm
+def test_defect_gaps_leave_out_the_gaps_every_section_has(t):
+    # the flat trailing edge's face is a "gap" of find_gaps on every section (nose rule); in a
+    # defective section the height prior filled it, a spike through the corner and a curve
+    # crossing itself; the defect's own gap stays, and so does one at the trailing edge
+    below, above = _blunt_tail(t * 0.98), _blunt_tail(t * 1.02)
+    assert len(find_gaps(below[0])) == len(find_gaps(above[0])) == 1  # the face
+    for cut, n_gaps in (((15.0, 25.0), 2), ((44.0, 49.9), 1)):  # on a side; up to the corner
+        pts, camber = _blunt_tail(t, cut=cut)
+        gaps = find_gaps(pts)
+        assert len(gaps) == n_gaps
+        defect = [g for g in gaps if np.linalg.norm(pts[g[1]] - pts[g[0]]) > 2.0]
+        assert len(defect) == 1
+        assert defect_gaps(pts, camber, [below, above]) == defect
+        assert defect_gaps(pts, camber, []) == gaps  # no intact neighbour: all are kept
+    # a neighbour without gaps (its trailing edge sampled otherwise): every gap is kept
+    phi = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    ring = np.c_[25 * np.cos(phi), 2 * np.sin(phi)]
+    pts, camber = _blunt_tail(t, cut=(15.0, 25.0))
+    assert defect_gaps(pts, camber, [below, (ring, 25 * phi)]) == find_gaps(pts)
+
+
+def test_nearest_intact():
+    defective = np.array([True, False, True, True, False, False, True])
+    assert nearest_intact(defective, 2) == [1, 4]
+    assert nearest_intact(defective, 0) == [1]
+    assert nearest_intact(defective, 6) == [5]
+    assert nearest_intact(np.ones(3, dtype=bool), 1) == []

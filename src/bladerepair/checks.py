@@ -49,7 +49,14 @@ from scipy.spatial import cKDTree
 from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.io.measurement import InputWarning
 from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
-from bladerepair.section import _as_points2, _crossing_pairs, _order, _overlapping_pairs, find_gaps
+from bladerepair.section import (
+    _as_points2,
+    _crossing_pairs,
+    _order,
+    _overlapping_pairs,
+    defect_gaps,
+    nearest_intact,
+)
 
 __all__ = [
     "INCH_CHORD",
@@ -224,10 +231,14 @@ def _check_defective(measurement, sections: list) -> None:
 
     label = _label(measurement)
     found = []  # (section, its ordered points, their gaps and camber coordinates)
+    not_intact = np.array([st != "intact" for st in measurement.status], dtype=bool)
     for s in sections:
         uv, order, t = _ordered(measurement, s)
         if order is not None:
-            found.append((s, uv[order], find_gaps(uv[order]), t, order))
+            neighbours = [(v[o], c) for v, o, c in (_ordered(measurement, k) for k in
+                                                    nearest_intact(not_intact, s))
+                          if o is not None]
+            found.append((s, uv[order], defect_gaps(uv[order], t, neighbours), t, order))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # degenerate input
         usable = _registrables([o for _, o, _, _, _ in found], [g for _, _, g, _, _ in found],
                                [t for _, _, _, t, _ in found])

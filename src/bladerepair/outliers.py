@@ -204,10 +204,14 @@ from scipy.spatial import cKDTree
 
 from bladerepair import bspline
 from bladerepair.section import (
+    _as_points2,
+    _order,
     _order_sections,
     _polygon_centroid,
     _signed_area,
+    defect_gaps,
     find_gaps,
+    nearest_intact,
     order_points,
 )
 
@@ -1427,6 +1431,12 @@ def _mismatched(cross, prepared, heights) -> list[tuple[int, float, float, float
     return out
 
 
+def _ordered(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A section's points in order round it and their camber coordinates (the cached ordering)."""
+    order, _, t = _order(_as_points2(uv, "points2"))
+    return uv[order], t
+
+
 def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                   noise: float | None = None) -> OutlierReport:
     """Find the gross outliers of every section of a measurement.
@@ -1458,6 +1468,7 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     untested = []
     planar = [frame.to_plane(p)[0] for p in measurement.points]
     _order_sections(planar)  # all at once into the ordering cache, which the loop then reads
+    not_intact = np.array([st != "intact" for st in measurement.status], dtype=bool)
     for s in range(measurement.n_sections):
         uv = planar[s]
         try:
@@ -1472,7 +1483,15 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         # An intact section has no gap by definition; the gap finder's nose rule (a step that
         # turns the outline by > 120 degrees) fires on an outlier at a small edge, which would
         # cut the windows there and hide it.
-        gaps = [] if measurement.status[s] == "intact" else find_gaps(ordered)
+        # A defective section's gaps are those its intact neighbours do not share (a blunt
+        # trailing edge's corners are "gaps" on every section: section.defect_gaps).
+        if measurement.status[s] == "intact":
+            gaps = []
+        elif measurement.status[s] == "defective":
+            gaps = defect_gaps(ordered, _ordered(uv)[1],
+                               [_ordered(planar[k]) for k in nearest_intact(not_intact, s)])
+        else:
+            gaps = find_gaps(ordered)
         prepared.append((s, order, ordered, gaps))
     if not prepared:
         return OutlierReport(outliers=(), noise=0.0 if noise is None else float(noise),

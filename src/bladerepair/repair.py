@@ -39,8 +39,10 @@ from bladerepair.section import (
     _fit_ordered_sections,
     _order,
     _order_sections,
+    defect_gaps,
     find_gaps,
     fit_section,
+    nearest_intact,
 )
 from bladerepair.tolerances import Tolerances
 
@@ -642,7 +644,6 @@ def repair_blade(
         ordered.append(pts)
         camber.append(t)
         spines.append(spine)
-        gaps.append(tuple(find_gaps(pts)))
     timings["order"] = time.perf_counter() - t0
 
     if measurement.has_status:
@@ -658,6 +659,9 @@ def repair_blade(
     if defective.all():
         raise InputError(f"{label}: every section is defective; at least one intact section is "
                          "needed as the reference of the repair")
+    gaps = [tuple(defect_gaps(ordered[s], camber[s], [(ordered[k], camber[k]) for k in
+                                                      nearest_intact(defective, s)]))
+            if defective[s] else tuple(find_gaps(ordered[s])) for s in range(n)]
 
     t0 = time.perf_counter()
     sections: list[Section | None] = [None] * n

@@ -39,12 +39,14 @@ __all__ = [
     "Ellipse",
     "Frame",
     "Section",
+    "defect_gaps",
     "edge_shape",
     "find_gaps",
     "fit_circle",
     "fit_edge",
     "fit_ellipse",
     "fit_section",
+    "nearest_intact",
     "order_points",
 ]
 
@@ -1087,6 +1089,74 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
         return []
     gap = _gap_mask(p[None], np.array([m]), factor)[0]
     return [(int(i), int((i + 1) % m)) for i in np.flatnonzero(gap)]
+
+
+#: A defective section's gap is only the way the blade is sampled (a blunt trailing edge's
+#: corners, where the nose rule of :func:`find_gaps` fires on every section) when the nearest intact
+#: section on each side has a gap at the same place that is at least this fraction as long ...
+SAMPLED_GAP_RATIO = 0.5
+#: ... its middle within this fraction of the camber line's length of the gap's middle.
+SAMPLED_GAP_PLACE = 0.03
+
+
+def nearest_intact(defective, s: int) -> list[int]:
+    """Indices of the nearest section below ``s`` and the nearest above that are not defective
+    (either may be missing)."""
+    intact = np.flatnonzero(~np.asarray(defective, dtype=bool))
+    below, above = intact[intact < s], intact[intact > s]
+    return [int(k) for k in (below[-1:].tolist() + above[:1].tolist())]
+
+
+def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
+    """The gaps of a defective section (:func:`find_gaps`) that are not also in its intact
+    neighbours: the gaps a defect made.
+
+    Parameters
+    ----------
+    ordered : (m, 2) float
+        The defective section's ordered points.
+    camber : (m,) float
+        Their camber coordinates (arc length along the ordering's camber line).
+    neighbours : sequence of ((m_k, 2) float, (m_k,) float)
+        The ordered points and camber coordinates of the nearest intact section on each side
+        (:func:`nearest_intact`).
+
+    Returns
+    -------
+    list of (int, int)
+
+    Notes
+    -----
+    The nose rule of :func:`find_gaps` (a short step that turns the outline by more than 120
+    degrees) finds a missing nose; it also fires at the two corners of a blunt (flat) trailing
+    edge, on every section. In a defective section such a "gap" was filled from the height prior:
+    its fill, crammed into the corner by the fill's turning bound and a few µm off the measured
+    corner point, made a spike through it and a self-crossing curve (measured on a NACA blade
+    with the open trailing edge, ``bench/bench_foreign.py``'s blunt case). A gap is kept unless
+    each neighbour has one within :data:`SAMPLED_GAP_PLACE` of the camber length of its place
+    (by the coordinates normalised to each section's range) and at least
+    :data:`SAMPLED_GAP_RATIO` as long: a defect's gap is many spacings long, the neighbours' the
+    sampling of the same corner.
+    """
+    gaps = find_gaps(ordered)
+    if not gaps or not neighbours:
+        return gaps
+
+    def places(p, t, g):
+        tn = (t - t.min()) / max(float(np.ptp(t)), 1e-300)
+        i, j = np.array(g, dtype=np.intp).reshape(-1, 2).T
+        return 0.5 * (tn[i] + tn[j]), np.linalg.norm(p[j] - p[i], axis=1)
+
+    mid, step = places(np.asarray(ordered), np.asarray(camber), gaps)
+    sampled = np.ones(len(gaps), dtype=bool)
+    for p, t in neighbours:
+        g = find_gaps(p)
+        if not g:
+            return gaps
+        mid_k, step_k = places(np.asarray(p), np.asarray(t), g)
+        sampled &= ((np.abs(mid[:, None] - mid_k[None, :]) < SAMPLED_GAP_PLACE)
+                    & (step_k[None, :] >= SAMPLED_GAP_RATIO * step[:, None])).any(axis=1)
+    return [g for g, drop in zip(gaps, sampled, strict=True) if not drop]
 
 
 def _gap_mask(ordered: np.ndarray, sizes: np.ndarray, factor: float = GAP_FACTOR) -> np.ndarray:
