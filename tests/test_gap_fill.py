@@ -93,3 +93,19 @@ def test_wide_leading_edge_defect_is_filled_within_the_paper_figure(tmp_path, na
         exact = blade.section(rep.height)
         gap = exact.point2d(s[defect.mask(exact, s)])
         assert np.abs(_distance(rep.section.curve, gap)).max() < 0.025
+
+
+@pytest.mark.parametrize("n", [120, 1200, 3600])
+def test_trend_of_a_dense_scan_reaches_as_far_as_a_sparse_one(n):
+    """Dense points (a scanning probe, 0.03-0.75 mm apart): the cubic through the 10 points next
+    to each gap end spanned 0.3 mm of a 10 mm gap at 3600 points and carried their 2 µm noise
+    across it amplified (the foreign blades at 1120 points a section: 26-32 µm in the gap, 7 µm at
+    140). It reaches half a gap length along each side at least, so density helps."""
+    prior = _ellipse()
+    truth = _ellipse(offset=lambda t: 0.02 * np.cos(t - 0.3))
+    worst = []
+    for seed in range(5):
+        q, gaps = _measured(truth, n=n, noise=2e-3, seed=seed)
+        fill = np.vstack(_prior_fill(prior, q, gaps)[0])
+        worst.append(np.abs(_distance(truth, fill)).max())
+    assert max(worst) < 6e-3, [round(w * 1e3, 1) for w in worst]

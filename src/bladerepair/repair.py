@@ -321,6 +321,9 @@ FILL_ANGLE = np.radians(5.0)
 TREND_POINTS = 6
 #: Measured points next to each end of a gap held out to choose the trend (cross-validation).
 TREND_HOLDOUT = 3
+#: ... and at least the points within this many gap lengths of the gap's end, where the section is
+#: measured more densely than that (see :func:`_offset_trend`).
+TREND_REACH = 0.5
 
 
 def _unit_normals(curve, u: np.ndarray) -> np.ndarray:
@@ -354,14 +357,33 @@ def _offset_trend(prior, points, feet, i: int, j: int):
     all but one of 36 sections. Always using the cubic was worse there (3.5 -> 5.3 µm); a
     straight line between the gap ends, worse on four presets of six. The hold-out miss of the
     chosen predictor is the fill's error estimate (:attr:`SectionRepair.uncertainty`).
+
+    A dense scan has more points than that within a short reach: each side takes at least the
+    points within :data:`TREND_REACH` gap lengths (arc length of the prior across the gap) of its
+    end, and holds out the same share of them. With 10 points a side the cubic through a dense
+    scan's points spanned 0.3-1 mm of a 10-13 mm gap and carried their noise across it amplified:
+    on ``bench/bench_foreign.py``'s blades at 2 µm noise and 1120 points a section the gap was
+    26-36 µm off (7-12 µm at 140 points); with the reach, 6-8 µm (reach 0.35 / 1.0: about the
+    same dense, 0.35 no better than 10 points at 140). The paper's density (at most 2k + 1 points
+    per defect length) puts 10 points over at least one gap length, so there nothing changes.
     """
-    k, hold, m = TREND_POINTS, TREND_HOLDOUT, len(points)
-    side = k + hold + 1
+    m = len(points)
+    span = (j - i) % m  # 1 for a gap between neighbours in the closed order
+    side = TREND_POINTS + TREND_HOLDOUT + 1
     if m < 2 * side + 2:
         return None, None
-    span = (j - i) % m  # 1 for a gap between neighbours in the closed order
-    idx = np.arange(i - side + 1, i + span + side) % m
-    idx = np.r_[idx[:side], idx[-side:]]
+    # each side's points: at least `side`, and as many as lie within TREND_REACH gap lengths
+    lo = feet[i]
+    gap = _arc_table(prior, lo, lo + (feet[j] - lo) % 1.0, 401)[1][-1]
+    room = (m - span - 1) // 2  # the two sides may not meet round the section
+    counts = []
+    for steps in (points[(i - np.arange(room + 1)) % m], points[(j + np.arange(room + 1)) % m]):
+        walked = np.cumsum(np.linalg.norm(np.diff(steps, axis=0), axis=1))
+        counts.append(min(room, max(side, 1 + int(np.searchsorted(walked, TREND_REACH * gap)))))
+    n_b, n_a = counts
+    if min(n_b, n_a) < side:
+        return None, None
+    idx = np.r_[np.arange(i - n_b + 1, i + 1), np.arange(j, j + n_a)] % m
     start = feet[idx[0]]
     u = start + (feet[idx] - start) % 1.0
     if np.any(np.diff(u) <= 0):
@@ -369,13 +391,15 @@ def _offset_trend(prior, points, feet, i: int, j: int):
     grid, cum = _arc_table(prior, start, u[-1], 2001)
     t = np.interp(u, grid, cum)
     off = np.einsum("ij,ij->i", points[idx] - prior(np.mod(u, 1.0)), _unit_normals(prior, u))
-    near = np.r_[side - hold:side + hold]  # the held-out points, next to the gap ends
-    far = np.r_[:side - hold, side + hold:2 * side]
+    # the held-out points next to the gap ends (TREND_HOLDOUT of `side`, the same share of more)
+    h_b, h_a = (max(TREND_HOLDOUT, round(n * TREND_HOLDOUT / side)) for n in (n_b, n_a))
+    near = np.r_[n_b - h_b:n_b + h_a]
+    far = np.r_[:n_b - h_b, n_b + h_a:n_b + n_a]
     cubic = np.polynomial.Polynomial.fit(t[far], off[far], 3)
     miss = cubic(t[near]) - off[near]
     if np.mean(miss**2) >= np.mean(off[near] ** 2):
         return None, float(np.abs(off[near]).max())
-    used = np.r_[hold:2 * side - hold]  # the points nearest the gap, held-out ones included
+    used = np.r_[h_b:n_b + n_a - h_a]  # the points nearest the gap, held-out ones included
     trend = np.polynomial.Polynomial.fit(t[used], off[used], 3)
     return (lambda uu: trend(np.interp(start + (uu - start) % 1.0, grid, cum)),
             float(np.abs(miss).max()))
