@@ -16,7 +16,8 @@ planted: every "gross outlier" is a false alarm), out/error.json's repaired-regi
 whole-surface max / RMS and each repaired section's ``gap_max`` (µm), and each command's wall and
 CPU seconds. Cases: pressure / suction / LE defect x 1, 2, 5 µm noise x seeds 1-3 (11 sections,
 band 5-8, no near-coincident extra points), plus 7 and 21 sections, the blunt TE (outside the
-method: recorded as it comes) and near-coincident points. Writes ``bench/results/foreign.json``
+method: recorded as it comes), near-coincident points, a band at the tip (sections 9-11) and at
+the root (1-3), and a dense scan (1120 points a section, 2 µm). Writes ``bench/results/foreign.json``
 (``--quick``: the 3 defects at 2 µm, seed 1, into ``bench/results/quick/``), prints a table.
 Run: ``.venv/bin/python bench/bench_foreign.py [--quick]``.
 """
@@ -192,6 +193,7 @@ class Case:
     band: tuple[int, int] = (4, 7)
     te: str = "round"
     mindist: float = 0.05
+    points: int = 140
     tag: str = "grid"
 
     @property
@@ -208,7 +210,10 @@ def cases(quick: bool) -> list[Case]:
     return grid + [Case("pressure", 0.002, sections=7, band=(2, 4), tag="7 sections"),
                    Case("pressure", 0.002, sections=21, band=(8, 13), tag="21 sections"),
                    Case("pressure", 0.001, te="blunt", tag="blunt TE"),
-                   Case("pressure", 0.005, mindist=0.0, tag="near-coincident")]
+                   Case("pressure", 0.005, mindist=0.0, tag="near-coincident")] + [
+        Case(d, 0.002, s, band=(8, 10), tag="tip band") for d in DEFECTS for s in (1, 2)] + [
+        Case(d, 0.002, 1, band=(0, 2), tag="root band") for d in DEFECTS] + [
+        Case(d, 0.002, 1, points=1120, tag="1120 points") for d in DEFECTS]
 
 
 def cli() -> list[str]:
@@ -276,7 +281,7 @@ def run_case(case: Case, bladerepair: list[str]) -> dict:
         tmp = Path(tmp)
         row["blade"] = make_blade(tmp, te=case.te, defect=case.defect, sections=case.sections,
                                   seed=case.seed, noise=case.noise, band=case.band,
-                                  mindist=case.mindist)
+                                  mindist=case.mindist, points=case.points)
         rep = run([*bladerepair, "repair", "measured.csv", "--out", "out", "--quiet"], tmp)
         row["repair"] = {"rc": rep["rc"], "error": error_line(rep), "wall_s": rep["wall_s"],
                          "cpu_s": rep["cpu_s"], **warnings_of(rep)}

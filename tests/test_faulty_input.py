@@ -216,12 +216,12 @@ def test_every_section_defective_is_refused(tmp_path, capsys):
 # --- defects the method cannot repair ------------------------------------------------------------
 
 
-def _one_side_only(tmp_path, side_points, section=2):
-    """``section`` (of 3) defective with only its suction side measured: no edge, no
-    thickness."""
+def _one_side_only(tmp_path, side_points, section=2, n_sections=3):
+    """``section`` (of ``n_sections``) defective with only its suction side measured: no edge,
+    no thickness."""
     blade = preset("compressor")
     counts = {"leading_edge": 9, "suction": side_points, "trailing_edge": 9, "pressure": 21}
-    sim = measure(blade, blade.heights(3), points_per_part=counts, rng=5)
+    sim = measure(blade, blade.heights(n_sections), points_per_part=counts, rng=5)
     rows = sim.rows(section)
     drop = rows[sim.part[rows] != 1]
     keep = np.setdiff1d(np.arange(len(sim.points)), drop)
@@ -238,11 +238,11 @@ def test_defective_section_without_usable_feature_is_refused(tmp_path, capsys):
 
 
 def test_defect_wider_than_the_deformation_can_span_is_refused(tmp_path, capsys):
-    # the tip section, repaired from below only; 0.9 mm spacing: 2 x 2k spans reach 18 mm, the
-    # gap is 32 mm
-    path = _one_side_only(tmp_path, 40, section=3)
+    # the tip section, repaired from the one intact section below (the deformation alone: no
+    # height trend to extrapolate); 0.9 mm spacing: 2 x 2k spans reach 18 mm, the gap is 32 mm
+    path = _one_side_only(tmp_path, 40, section=2, n_sections=2)
     line = _refused(capsys, ["repair", str(path), "--out", str(tmp_path / "out")],
-                    str(path), "section 3", "deformation can span", "bladerepair plan")
+                    str(path), "section 2", "deformation can span", "bladerepair plan")
     width, limit = (float(w.split()[0]) for w in
                     (line.split("at least ")[1], line.split("more than the ")[1]))
     assert width > limit

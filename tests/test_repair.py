@@ -290,3 +290,41 @@ def test_a_blunt_trailing_edge_is_repaired(tmp_path):
         dist = cKDTree(seg).query(curve)[0]
         gap = (curve[:, 0] > 15.0) & (curve[:, 0] < 25.0) & (curve[:, 1] < 0.0)
         assert dist[gap].max() < PAPER_LIMIT
+
+
+def _tip_band(path, side: str, width_fraction: float, seed: int = 2):
+    """A 7-section compressor blade defective on its top two sections (the tip band), the defect
+    ``width_fraction`` of the part, 41 points a side (0.8 mm apart): (files, blade)."""
+    blade = preset("compressor")
+    heights = blade.heights(7)
+    part = "pressure" if side == "pressure" else side
+    width = blade.section(float(heights[5])).part_length(part) * width_fraction
+    counts = {"leading_edge": 9, "suction": 41, "trailing_edge": 9, "pressure": 41}
+    files = simulate_to_files(path, blade=blade, n_sections=7, points_per_part=counts,
+                              defect=Defect(side, center=0.5, width=width, sections=(6, 7)),
+                              seed=seed)
+    return files, blade
+
+
+def test_a_band_at_the_tip_wider_than_the_deformation_reaches_is_extrapolated(tmp_path):
+    # 16 mm of the pressure side gone on the top two sections, points 0.8 mm apart: beyond the
+    # 2 x 2k spans the deformation from the section below reaches from the sound points (the
+    # input checks refused it); the height trend of the intact sections below, extrapolated (here
+    # the section below, registered), fills it: 4.7-5.2 µm
+    files, blade = _tip_band(tmp_path / "measured.csv", "pressure", 0.45)
+    assert main(["repair", str(files.measurement_path), "--out", str(tmp_path / "out"),
+                 "--quiet", "--no-surface"]) == 0
+    result = repair_blade(read_measurements(files.measurement_path))
+    for rep in result.repaired:
+        assert rep.method == "height prior" and rep.uncertainty is not None
+        assert len(rep.references) >= 1 and rep.references[-1] == 5
+        assert np.abs(_deviation(blade, rep)).max() < PAPER_LIMIT
+    assert not any("extrapolated edge" in m for m in result.messages)
+
+
+def test_an_edge_extrapolated_at_the_tip_is_said_to_be_unchecked(tmp_path):
+    files, _ = _tip_band(tmp_path / "measured.csv", "leading_edge", 1.0)  # the whole edge arc
+    result = repair_blade(read_measurements(files.measurement_path))
+    (note,) = [m for m in result.messages if "extrapolated edge" in m]
+    assert note.startswith("sections 6-7: the band reaches the tip") and "leading edge" in note
+    assert all(rep.uncertainty is None for rep in result.repaired)

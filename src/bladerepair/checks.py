@@ -215,12 +215,13 @@ def _ordered(measurement, s: int):
 
 
 def _one_sided(measurement, s: int) -> bool:
-    """Whether section ``s`` is repaired from one side only (no intact section above it, or none
-    below): its repair is the deformed neighbour alone, with no height trend across the gap."""
+    """Whether section ``s`` is repaired by the deformation alone: no intact section above it
+    or none below, and fewer than two on the other side (with two or more, their height trend,
+    extrapolated, fills the gap: ``repair.END_PRIOR_SECTIONS``)."""
     status = measurement.status
-    below = any(status[k] != "defective" for k in range(s))
-    above = any(status[k] != "defective" for k in range(s + 1, measurement.n_sections))
-    return not (below and above)
+    below = sum(status[k] != "defective" for k in range(s))
+    above = sum(status[k] != "defective" for k in range(s + 1, measurement.n_sections))
+    return not (below and above) and max(below, above) < 2
 
 
 def _check_defective(measurement, sections: list) -> None:

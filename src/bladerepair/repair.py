@@ -25,12 +25,13 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from bladerepair import bspline
+from bladerepair.checks import _local_spacing, span_limit
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import BladeRepairError, InputError, RegistrationError
 from bladerepair.features import _point_features, noses, section_features, sections_features
 from bladerepair.io.measurement import Measurement
-from bladerepair.registration import register
+from bladerepair.registration import precise_register, register
 from bladerepair.section import (
     Frame,
     Section,
@@ -256,6 +257,11 @@ PRIOR_FILL_DENSITY = 3
 #: height through 3 + 3; through 2 + 2, the interpolating cubic, the intact sections' probe noise
 #: reached the gap amplified ~6x on the bench's NACA-thickness blades; see :class:`_HeightPrior`).
 PRIOR_SECTIONS_PER_SIDE = 3
+#: A band at the root or the tip is filled from the height trend of the intact sections on its
+#: one side, extrapolated: the least-squares polynomials (intact sections nearest it, degree) tried,
+#: each registered onto the measured points and not; each section takes the one whose fill
+#: predicts its held-out measured points best (see :func:`_end_priors`).
+END_PRIOR_CANDIDATES = ((1, 0), (2, 1), (3, 1), (4, 2))
 #: Corresponding points per side (nose to nose) of the height prior.
 _PRIOR_SAMPLES = 300
 
@@ -285,7 +291,11 @@ class _HeightPrior:
     still lines up.
     """
 
-    def __init__(self, sections):
+    def __init__(self, sections, degree: int | None = None, registered: bool = False,
+                 sources: tuple = ()):
+        self.degree = degree
+        self.registered = registered
+        self.sources = sources  # the sections' indices in the blade, for the summary
         k = np.arange(_PRIOR_SAMPLES) / _PRIOR_SAMPLES
         fractions = 0.5 * (k + 0.5 * (1.0 - np.cos(np.pi * k)))  # half even, half cosine
         self.heights = np.array([s.height for s in sections], dtype=np.float64)
@@ -305,9 +315,13 @@ class _HeightPrior:
 
     def __call__(self, height: float) -> BSpline:
         h = self.heights
-        if len(h) > 4:  # the least-squares cubic's weights, in centred and scaled heights
+        if len(h) == 1:  # the section itself (resampled)
+            w = np.ones(1)
+        elif self.degree is not None or len(h) > 4:  # least squares, centred and scaled heights
+            d = 3 if self.degree is None else min(self.degree, len(h) - 1)
             x = (h - h.mean()) / np.ptp(h)
-            w = np.vander([(height - h.mean()) / np.ptp(h)], 4)[0] @ np.linalg.pinv(np.vander(x, 4))
+            w = (np.vander([(height - h.mean()) / np.ptp(h)], d + 1)[0]
+                 @ np.linalg.pinv(np.vander(x, d + 1)))
         else:
             w = np.array([np.prod([(height - h[j]) / (h[i] - h[j]) for j in range(len(h)) if j != i])
                           for i in range(len(h))])
@@ -323,7 +337,7 @@ TREND_POINTS = 6
 TREND_HOLDOUT = 3
 #: ... and at least the points within this many gap lengths of the gap's end, where the section is
 #: measured more densely than that (see :func:`_offset_trend`).
-TREND_REACH = 0.5
+TREND_REACH = 0.35
 
 
 def _unit_normals(curve, u: np.ndarray) -> np.ndarray:
@@ -461,6 +475,8 @@ def _loft_points(prior, points, camber, spine, gaps, height):
         return None
     try:
         curve = prior(height)
+        if prior.registered:  # extrapolated: moved onto the measured points first
+            curve = precise_register(curve, points).apply_curve(curve)
         foot = bspline.project_points(curve, points)
         fills, miss = _prior_fill(curve, points, gaps, feet=foot.u)
         rms = float(np.sqrt(np.mean(foot.distance ** 2)))
@@ -482,9 +498,16 @@ def _loft_fill(prior, rows, *, exponent, tol) -> list:
     """Sections interpolated through their ordered measured points and the height prior's points
     in their gaps (:func:`_loft_points`), all fitted together: per row (points, camber, spine,
     gaps, height, leading_edge_near) of a band, (Section, RMS distance of the measured points
-    from the prior (mm), the fill's hold-out miss (mm) or None), or None if the fill or the fit
-    fails."""
-    filled = [_loft_points(prior, *row[:5]) for row in rows]
+    from the prior (mm), the fill's hold-out miss (mm) or None, the prior used), or None if the
+    fill or the fit fails. ``prior``: one :class:`_HeightPrior` or a list of candidates, of
+    which each row takes the one whose fill's hold-out miss is smallest."""
+    candidates = prior if isinstance(prior, list) else [prior]
+    filled = []
+    for row in rows:
+        options = [(*f, p) for f, p in ((_loft_points(p, *row[:5]), p) for p in candidates)
+                   if f is not None]
+        filled.append(min(options, key=lambda f: (np.inf if f[3] is None else f[3], f[2]))
+                      if options else None)
     todo = [k for k, f in enumerate(filled) if f is not None]
     fits = _fit_ordered_sections([filled[k][0] for k in todo], [filled[k][1] for k in todo],
                                  [rows[k][4] for k in todo], exponent=exponent, tol=tol,
@@ -494,6 +517,77 @@ def _loft_fill(prior, rows, *, exponent, tol) -> list:
         if not isinstance(fit, Exception):
             out[k] = (fit, *filled[k][2:])
     return out
+
+
+def _intact_side(defective, i: int, j: int) -> list[int]:
+    """The intact sections beyond the band ``i..j`` on its one intact side, nearest first."""
+    intact = np.flatnonzero(~np.asarray(defective))
+    side = intact[intact < i][::-1] if j == len(defective) - 1 else intact[intact > j]
+    return [int(c) for c in side]
+
+
+def _end_priors(sections, side) -> list:
+    """The candidate extrapolating height priors of a band at the root or tip
+    (:data:`END_PRIOR_CANDIDATES`, each registered onto the measured points and not)."""
+    out = []
+    for n_sec, degree in END_PRIOR_CANDIDATES:
+        if len(side) < n_sec:
+            continue
+        use = tuple(sorted(side[:n_sec]))
+        for registered in (True, False):
+            try:
+                out.append(_HeightPrior([sections[c] for c in use], degree=degree,
+                                        registered=registered, sources=use))
+            except (BladeRepairError, np.linalg.LinAlgError, ValueError):
+                pass
+    return out
+
+
+#: Measured (``bench/bench_foreign.py``'s leading-edge band at the tip, presets' turbine): the
+#: error of an extrapolated edge, and how far beyond the last intact section.
+_EXTRAPOLATED_EDGE = "5-708 µm off at 7-31 mm"
+
+
+def _edges_in_gaps(section: Section, gaps) -> list[str]:
+    """The edges (``"leading_edge"``, ``"trailing_edge"``) whose nose (the middle of the edge
+    part) lies in one of the parameter intervals ``gaps`` of ``section``."""
+    return [name for name in ("leading_edge", "trailing_edge")
+            if any((_interval_midpoint(*section.part_range(name)) - lo) % 1.0
+                   < (hi - lo) % 1.0 for lo, hi in gaps)]
+
+
+#: A chain repairs a band at the root or tip only where each gap is within this fraction of the
+#: deformation's reach (:func:`bladerepair.checks.span_limit`; the result check refuses beyond it,
+#: measured on the final curve, which the fill's curve only approximates).
+CHAIN_REACH = 0.8
+
+
+def _chain_reaches(curve, points: np.ndarray, gaps, intervals) -> bool:
+    """Whether the deformation of a chain reaches across every gap of a section from the sound
+    points either side: each gap's arc length on ``curve`` within :data:`CHAIN_REACH` of
+    :func:`bladerepair.checks.span_limit` of the local spacing."""
+    return all(bspline.arc_length(curve, lo, lo + (hi - lo) % 1.0)
+               <= CHAIN_REACH * span_limit(_local_spacing(points, i, j))
+               for (i, j), (lo, hi) in zip(gaps, intervals, strict=True))
+
+
+def _extrapolation_message(band: list, side: list) -> str | None:
+    """The warning for a band at the root or tip filled from the extrapolated height trend
+    whose gaps take in an edge's nose, or None: the fill's hold-out check sees the measured
+    points next to the gaps, not the extrapolated nose."""
+    edges = sorted({name.replace("_", " ") for rep in band
+                    for name in _edges_in_gaps(rep.section, rep.gaps)})
+    if not edges:
+        return None
+    used = sorted({c for rep in band for c in rep.references})
+    reach = max(abs(rep.height - side[0].height) for rep in band)
+    where = "tip" if band[0].height > side[0].height else "root"
+    return (f"sections {_id_list([rep.section_id for rep in band])}: the band reaches the "
+            f"{where}, and its gaps take in the {' and the '.join(edges)}: filled from the height "
+            f"trend of the intact sections {_id_list(used)} extrapolated up to {reach:.1f} mm "
+            f"beyond section {side[0].section_id}; the measured points cannot check an "
+            f"extrapolated edge (on test blades {_EXTRAPOLATED_EDGE} beyond): compare the "
+            "repaired edge with the design, or measure what is left of the edge")
 
 
 def _density_messages(off: dict, part: str, l0: float) -> list[str]:
@@ -542,8 +636,9 @@ def _prior_sections(defective, below: int, above: int) -> list[int]:
 
 def _band_prior(sections, defective, below, above):
     """The :class:`_HeightPrior` of a band's :func:`_prior_sections`, or None."""
+    use = _prior_sections(defective, below, above)
     try:
-        return _HeightPrior([sections[c] for c in _prior_sections(defective, below, above)])
+        return _HeightPrior([sections[c] for c in use], sources=tuple(use))
     except (BladeRepairError, np.linalg.LinAlgError, ValueError):
         return None
 
@@ -712,6 +807,7 @@ def repair_blade(
                 for b in band]
 
     results: dict[int, dict] = {}
+    extrapolated = []  # (band, intact sections on its one side) filled from the end prior
     t_reg = t_fill = 0.0
     done = 0
     i = 0
@@ -726,6 +822,24 @@ def repair_blade(
         below = i - 1 if i > 0 else None
         above = j + 1 if j + 1 < n else None
         filled = {}
+        side = _intact_side(defective, i, j) if (below is None) != (above is None) else None
+        if prior == "loft" and side is not None and len(side) >= 2:
+            extrapolated.append((band, side))
+            # a band at the root or the tip: the height trend of the intact sections on its one
+            # side, extrapolated (the candidate whose fill predicts the measured points best)
+            t1 = time.perf_counter()
+            rows = [(ordered[b], camber[b], spines[b], gaps[b], float(measurement.heights[b]),
+                     nearest_nose(b)) for b in band]
+            filled = dict(zip(band, _loft_fill(_end_priors(sections, side), rows,
+                                               exponent=exponent, tol=tol), strict=True))
+            for b, f in filled.items():  # the chain where it reaches and no edge is missing
+                if f is None:
+                    continue
+                spans = _gap_intervals(bspline.project_points(f[0].curve, ordered[b]).u, gaps[b])
+                if (_chain_reaches(f[0].curve, ordered[b], gaps[b], spans)
+                        and not _edges_in_gaps(f[0], spans)):
+                    filled[b] = None
+            t_fill += time.perf_counter() - t1
         if prior == "loft" and two_way and below is not None and above is not None:
             # Between intact sections the height prior fills the gaps; the chains are only
             # needed where that fails.
@@ -753,10 +867,11 @@ def repair_blade(
             t_reg += time.perf_counter() - t1
         for k, b in enumerate(band):
             if filled.get(b) is not None:
-                section, rms, miss = filled[b]
-                results[b] = dict(section=section, rms=rms, iterations=0, ref_id=ids[below],
-                                  uncertainty=miss, method=FILLED, references=tuple(
-                                      ids[c] for c in _prior_sections(defective, below, above)))
+                section, rms, miss, used = filled[b]
+                results[b] = dict(section=section, rms=rms, iterations=0,
+                                  ref_id=ids[below if below is not None else above],
+                                  uncertainty=miss, method=FILLED,
+                                  references=tuple(ids[c] for c in used.sources))
             else:
                 t1 = time.perf_counter()
                 results[b] = _from_chains(chains, k, b, ordered, measurement.heights, below,
@@ -819,6 +934,13 @@ def repair_blade(
         ))
     if off_density:
         messages += _density_messages(off_density, defect_part, widest[3])
+    for band, side in extrapolated:
+        note = _extrapolation_message([out[b] for b in band], [out[c] for c in side])
+        if note is not None:
+            messages.append(note)
+            for b in band:  # the hold-out miss does not see the edge: no estimate
+                if _edges_in_gaps(out[b].section, out[b].gaps):
+                    out[b] = replace(out[b], uncertainty=None)
     timings["density"] = time.perf_counter() - t0
     return RepairResult(frame=frame, sections=tuple(out), mode=mode, status_detected=detected,
                         timings=timings, messages=tuple(messages))
