@@ -12,8 +12,11 @@ Data flow, one way::
          by height and deformed; the chains' disagreement is the band's uncertainty
       -> RepairResult (final Section per input section, numbers for the summary)
 
-Where only one intact neighbour exists (a band reaching the tip or the root) the band is repaired from
-that side alone and has no uncertainty estimate.
+A band reaching the tip or the root has intact sections on one side only. Its chain from that
+side is the result where the deformation reaches across the gap and no edge's nose is missing
+(no uncertainty estimate); elsewhere the gaps are filled from the height trend of the intact
+sections on that side, extrapolated (``_end_priors``), and an extrapolated edge is said to be
+unchecked (a warning; no uncertainty estimate there).
 """
 
 from __future__ import annotations
@@ -72,7 +75,8 @@ class SectionRepair:
         The measured points, ordered along the section, in the blade frame's plane coordinates.
     reference_id : int or None
         The section this one was deformed from (the lower one for a two-way repair); for a
-        section filled from the height prior, the intact section below it.
+        section filled from the height prior, the intact section below it (above it, for a band
+        at the root).
     registration_rms : float or None
         RMS distance of the measured points from the registered reference (mm); for a section
         filled from the height prior, from the prior (in the blade frame, not moved).
@@ -84,7 +88,8 @@ class SectionRepair:
         Estimated error in the gap (mm). Height-prior fill: the largest miss of the fill's
         predictor at the held-out measured points next to the gap ends (:func:`_offset_trend`);
         chains: the largest distance between the upward and downward repairs. None for a band
-        repaired from one side.
+        repaired by its one chain, and for an edge extrapolated at the root or tip (the hold-out
+        points do not see it; a warning says so).
     density : DensityBounds or None
         The point-density window of the part carrying the defect.
     density_points : int or None
@@ -257,10 +262,11 @@ PRIOR_FILL_DENSITY = 3
 #: height through 3 + 3; through 2 + 2, the interpolating cubic, the intact sections' probe noise
 #: reached the gap amplified ~6x on the bench's NACA-thickness blades; see :class:`_HeightPrior`).
 PRIOR_SECTIONS_PER_SIDE = 3
-#: A band at the root or the tip is filled from the height trend of the intact sections on its
-#: one side, extrapolated: the least-squares polynomials (intact sections nearest it, degree) tried,
-#: each registered onto the measured points and not; each section takes the one whose fill
-#: predicts its held-out measured points best (see :func:`_end_priors`).
+#: A band at the root or the tip whose chain cannot serve (a gap beyond its reach, an edge gone)
+#: is filled from the height trend of the intact sections on its one side, extrapolated: the
+#: least-squares polynomials (intact sections nearest it, degree) tried, each registered onto the
+#: measured points and not; each section takes the one whose fill predicts its held-out measured
+#: points best (see :func:`_end_priors`).
 END_PRIOR_CANDIDATES = ((1, 0), (2, 1), (3, 1), (4, 2))
 #: Corresponding points per side (nose to nose) of the height prior.
 _PRIOR_SAMPLES = 300
@@ -377,9 +383,11 @@ def _offset_trend(prior, points, feet, i: int, j: int):
     end, and holds out the same share of them. With 10 points a side the cubic through a dense
     scan's points spanned 0.3-1 mm of a 10-13 mm gap and carried their noise across it amplified:
     on ``bench/bench_foreign.py``'s blades at 2 µm noise and 1120 points a section the gap was
-    26-36 µm off (7-12 µm at 140 points); with the reach, 6-8 µm (reach 0.35 / 1.0: about the
-    same dense, 0.35 no better than 10 points at 140). The paper's density (at most 2k + 1 points
-    per defect length) puts 10 points over at least one gap length, so there nothing changes.
+    26-36 µm off (7-12 µm at 140 points); with the reach 0.35, 7.4-8.7 µm (0.5 and 1.0: about
+    the same dense). At 140 points 10 points reach about as far: 0.35 keeps the old trend there,
+    while 0.5 moved the bench's medians both ways (pressure 4.2 / 8.4 -> 3.7 / 7.4, suction
+    3.6 / 6.5 -> 3.9 / 8.0 µm at 1 / 2 µm). The paper's density (at most 2k + 1 points per defect
+    length) puts 10 points over at least one gap length, so there nothing changes.
     """
     m = len(points)
     span = (j - i) % m  # 1 for a gap between neighbours in the closed order
@@ -528,7 +536,20 @@ def _intact_side(defective, i: int, j: int) -> list[int]:
 
 def _end_priors(sections, side) -> list:
     """The candidate extrapolating height priors of a band at the root or tip
-    (:data:`END_PRIOR_CANDIDATES`, each registered onto the measured points and not)."""
+    (:data:`END_PRIOR_CANDIDATES`, each registered onto the measured points and not).
+
+    Measured (``bench/bench_foreign.py``, bands of 3 at the tip and root, 2 µm noise): the side
+    gaps were beyond the chain's reach (refused, 8 of 8 runs); filled, 10.4-27.0 µm. The leading
+    edge: the chains 702 / 233 µm at the root and 2620 µm at the tip, without a word, or refused;
+    filled, 644 µm and 115 / 708 µm, with the warning. No one candidate wins: at the tip, the line
+    through 3 sections registered was 13-21 µm on the sides where the quadratic through 4 was
+    46-82, and 1129 µm across the edge where the quadratic was 115; the section below registered
+    took the sides to 10-20 µm (the root pressure band of the compressor preset from 5.9 to 1.8).
+    Where the chain reaches, it is kept: ``bench/bench_repair.py``'s tip bands (pressure, within
+    reach) were 8.8 / 16.8 / 53.5 µm by the chain and 38.4 / 27.2 / 30.7 filled from these
+    (compressor / turbine / fan); the turbine's leading-edge tip band, 55.7 by its chain, is 25.6
+    filled.
+    """
     out = []
     for n_sec, degree in END_PRIOR_CANDIDATES:
         if len(side) < n_sec:
@@ -543,9 +564,11 @@ def _end_priors(sections, side) -> list:
     return out
 
 
-#: Measured (``bench/bench_foreign.py``'s leading-edge band at the tip, presets' turbine): the
-#: error of an extrapolated edge, and how far beyond the last intact section.
-_EXTRAPOLATED_EDGE = "5-708 µm off at 7-31 mm"
+#: Measured: the largest error of an extrapolated edge and how far beyond the last intact section
+#: (``bench/bench_foreign.py``'s leading-edge bands at the tip, 115 and 708 µm at 31 and 33 mm,
+#: and at the root, 644 µm at 33 mm; the turbine preset's tip band, 26 µm at 12.5 mm; the
+#: compressor's in ``tests/test_repair.py``, 43 µm at 17.5 mm).
+_EXTRAPOLATED_EDGE = "26-708 µm off at 12-33 mm"
 
 
 def _edges_in_gaps(section: Section, gaps) -> list[str]:
@@ -730,7 +753,9 @@ def repair_blade(
         chains carry one neighbour's shape across the gap, and at a leading edge, whose motion
         along the chord the side points hardly show, that is 25-110 µm off at 5 mm spacing; the
         loft's height trend from both sides is 4-22 µm off there, and 2-5 µm on the sides
-        (chains: 5-9 µm). One-sided bands (at the tip or root) always use their chain.
+        (chains: 5-9 µm). A band at the tip or root (intact sections on one side only) uses its
+        chain where the deformation reaches across each gap (:data:`CHAIN_REACH`) and no edge's
+        nose is missing, else the extrapolated height trend (:data:`END_PRIOR_CANDIDATES`).
 
     Raises
     ------
