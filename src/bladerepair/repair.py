@@ -265,8 +265,8 @@ PRIOR_SECTIONS_PER_SIDE = 3
 #: A band at the root or the tip whose chain cannot serve (a gap beyond its reach, an edge gone)
 #: is filled from the height trend of the intact sections on its one side, extrapolated: the
 #: least-squares polynomials (intact sections nearest it, degree) tried, each registered onto the
-#: measured points and not; each section takes the one whose fill predicts its held-out measured
-#: points best (see :func:`_end_priors`).
+#: measured points near the gaps; each section takes the one whose fill predicts its held-out
+#: measured points best (see :func:`_end_priors`).
 END_PRIOR_CANDIDATES = ((1, 0), (2, 1), (3, 1), (4, 2))
 #: Corresponding points per side (nose to nose) of the height prior.
 _PRIOR_SAMPLES = 300
@@ -483,8 +483,8 @@ def _loft_points(prior, points, camber, spine, gaps, height):
         return None
     try:
         curve = prior(height)
-        if prior.registered:  # extrapolated: moved onto the measured points first
-            curve = precise_register(curve, points).apply_curve(curve)
+        if prior.registered:  # extrapolated: moved onto the measured points near the gaps
+            curve = precise_register(curve, points[_near_gaps(points, gaps)]).apply_curve(curve)
         foot = bspline.project_points(curve, points)
         fills, miss = _prior_fill(curve, points, gaps, feet=foot.u)
         rms = float(np.sqrt(np.mean(foot.distance ** 2)))
@@ -527,6 +527,20 @@ def _loft_fill(prior, rows, *, exponent, tol) -> list:
     return out
 
 
+def _near_gaps(points: np.ndarray, gaps, reach: float = 2.0) -> np.ndarray:
+    """Indices of the ordered ``points`` within ``reach`` gap chords (at least 10 points) of a
+    gap end, walking along the section away from the gap."""
+    m = len(points)
+    keep = np.zeros(m, dtype=bool)
+    for i, j in gaps:
+        chord = float(np.linalg.norm(points[j] - points[i]))
+        for end, sign in ((i, -1), (j, 1)):
+            idx = (end + sign * np.arange(m // 2)) % m
+            walked = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points[idx], axis=0), axis=1))]
+            keep[idx[:max(10, int(np.searchsorted(walked, reach * chord)))]] = True
+    return np.flatnonzero(keep)
+
+
 def _intact_side(defective, i: int, j: int) -> list[int]:
     """The intact sections beyond the band ``i..j`` on its one intact side, nearest first."""
     intact = np.flatnonzero(~np.asarray(defective))
@@ -536,39 +550,41 @@ def _intact_side(defective, i: int, j: int) -> list[int]:
 
 def _end_priors(sections, side) -> list:
     """The candidate extrapolating height priors of a band at the root or tip
-    (:data:`END_PRIOR_CANDIDATES`, each registered onto the measured points and not).
+    (:data:`END_PRIOR_CANDIDATES`, each registered onto the measured points near the gaps).
 
     Measured (``bench/bench_foreign.py``, bands of 3 at the tip and root, 2 µm noise): the side
-    gaps were beyond the chain's reach (refused, 8 of 8 runs); filled, 10.4-27.0 µm. The leading
+    gaps were beyond the chain's reach (refused, 8 of 8 runs); filled, 7.6-27.0 µm. The leading
     edge: the chains 702 / 233 µm at the root and 2620 µm at the tip, without a word, or refused;
-    filled, 644 µm and 115 / 708 µm, with the warning. No one candidate wins: at the tip, the line
-    through 3 sections registered was 13-21 µm on the sides where the quadratic through 4 was
-    46-82, and 1129 µm across the edge where the quadratic was 115; the section below registered
-    took the sides to 10-20 µm (the root pressure band of the compressor preset from 5.9 to 1.8).
-    Where the chain reaches, it is kept: ``bench/bench_repair.py``'s tip bands (pressure, within
-    reach) were 8.8 / 16.8 / 53.5 µm by the chain and 38.4 / 27.2 / 30.7 filled from these
-    (compressor / turbine / fan); the turbine's leading-edge tip band, 55.7 by its chain, is 25.6
-    filled.
+    filled, 144 µm at the root and 335 / 476 µm at the tip, with the warning. On the presets'
+    2-section leading-edge bands at the root and tip (1 µm): compressor 38 / 51 -> 22 / 95 µm,
+    turbine 66 / 49 -> 9 / 14, fan 929 / 383 -> 185 / 110. No one candidate wins: at the tip the
+    line through 3 sections was 13-21 µm on the sides where the quadratic through 4 was 46-82,
+    and 1129 µm across the edge where the quadratic was 115. The registration uses the measured
+    points near the gaps (:func:`_near_gaps`): onto all of them (the whole section) the tip's
+    edge was 115 / 708 µm and the root's 644 / 352, the sides the same within 3 µm. Where the
+    chain reaches, it is kept:
+    ``bench/bench_repair.py``'s tip bands (pressure, within reach) were 8.8 / 16.8 / 53.5 µm by
+    the chain and 38.4 / 27.2 / 30.7 filled from these (compressor / turbine / fan).
     """
     out = []
     for n_sec, degree in END_PRIOR_CANDIDATES:
         if len(side) < n_sec:
             continue
         use = tuple(sorted(side[:n_sec]))
-        for registered in (True, False):
-            try:
-                out.append(_HeightPrior([sections[c] for c in use], degree=degree,
-                                        registered=registered, sources=use))
-            except (BladeRepairError, np.linalg.LinAlgError, ValueError):
-                pass
+        try:
+            out.append(_HeightPrior([sections[c] for c in use], degree=degree, registered=True,
+                                    sources=use))
+        except (BladeRepairError, np.linalg.LinAlgError, ValueError):
+            pass
     return out
 
 
 #: Measured: the largest error of an extrapolated edge and how far beyond the last intact section
-#: (``bench/bench_foreign.py``'s leading-edge bands at the tip, 115 and 708 µm at 31 and 33 mm,
-#: and at the root, 644 µm at 33 mm; the turbine preset's tip band, 26 µm at 12.5 mm; the
-#: compressor's in ``tests/test_repair.py``, 43 µm at 17.5 mm).
-_EXTRAPOLATED_EDGE = "26-708 µm off at 12-33 mm"
+#: (``bench/bench_foreign.py``'s leading-edge bands at the tip, 335 and 476 µm at 31 and 33 mm, and
+#: at the root, 144 µm at 33 mm; the presets' 2-section bands at the root and tip, 9-185 µm at
+#: 8-47 mm; the turbine's 3-section tip band, 16 µm at 12.5 mm; ``tests/test_repair.py``'s, 27 µm
+#: at 17.5 mm).
+_EXTRAPOLATED_EDGE = "9-476 µm off at 8-47 mm"
 
 
 def _edges_in_gaps(section: Section, gaps) -> list[str]:
