@@ -976,6 +976,7 @@ def repair_blade(
     if off_density:
         messages += _density_messages(off_density, defect_part, widest[3])
     for band, side in extrapolated:
+        band = [b for b in band if out[b].method == FILLED]  # not those its chain repaired
         note = _extrapolation_message([out[b] for b in band], [out[c] for c in side])
         if note is not None:
             messages.append(note)
