@@ -368,3 +368,31 @@ def test_clean_blades_have_no_mismatched_section():
     for name in ("compressor", "turbine", "fan"):
         report = find_outliers(_blade_with(name, lambda pts, rows: None))
         assert report.mismatched == ()
+
+
+def _wedge(spacing: float = 0.3, angle: float = 30.0) -> np.ndarray:
+    """Ordered points round a lens whose tail is a sharp wedge (included ``angle``, degrees) with
+    its tip point measured: the outline turns by 180 - angle there."""
+    half = np.radians(angle / 2)
+    s = np.arange(1, 40) * spacing  # along each straight flank, from the tip
+    lower = np.c_[-s * np.cos(half), -s * np.sin(half)][::-1]
+    upper = np.c_[-s * np.cos(half), s * np.sin(half)]
+    far = -40 * spacing * np.cos(half)  # the front: a half-ellipse joining the flanks
+    phi = np.linspace(0.5 * np.pi, 1.5 * np.pi, 40)[1:-1]
+    front = np.c_[far + 3.0 * np.cos(phi), 40 * spacing * np.sin(half) * np.sin(phi)]
+    return np.vstack([[[0.0, 0.0]], upper, front, lower])
+
+
+def test_a_corner_is_not_an_outlier_but_a_point_off_a_flank_is():
+    from bladerepair.outliers import _corner
+
+    pts = _wedge()
+    flag = np.ones(len(pts), dtype=bool)
+    deviation = np.full(len(pts), 0.1)  # as the local cubic, which rounds the tip, puts them
+    cleared = _corner(pts, [], flag, deviation, 0.001)
+    assert cleared[0] and cleared.sum() == 1  # only the tip (turn 150 degrees)
+    bad = pts.copy()
+    bad[5] += 0.05 * np.array([np.sin(np.radians(15)), np.cos(np.radians(15))])  # on a flank
+    assert not _corner(bad, [], flag, deviation, 0.001)[5]
+    blunt = _wedge(angle=100.0)  # turn 80 degrees at the tip: under CORNER_TURN, left flagged
+    assert not _corner(blunt, [], flag, deviation, 0.001)[0]

@@ -28,6 +28,10 @@ intact: the gap finder's nose rule fires on an outlier at a small edge):
    outliers within 2 points of each other make 4 or more. There every point is tested again
    against the nearest points that are not suspects, which clears a clean point caught between
    two outliers; two outliers next to each other still hide each other (measured below).
+   A flagged point where the outline turns by more than :data:`CORNER_TURN` and which the line
+   through its 2 neighbours on one side continues is a corner (a flat or sharp trailing edge),
+   not an outlier (:func:`_corner`): on a NACA open trailing edge 9 of 11 sections' corners were
+   flagged, now 1; the bench's planted outliers are found as before, to the point.
 4. **Threshold**, per point::
 
        max(ABSOLUTE_THRESHOLD * f, NOISE_FACTOR * sigma * a, MODEL_FACTOR * (E_turn + E_jump))
@@ -951,6 +955,57 @@ def _flags(sections, d: SectionDeviations, threshold: np.ndarray, start, size, s
     return flags
 
 
+#: A flagged point is a corner (see :func:`_corner`) when the line through the 2 nearest points
+#: on one side misses it by less than this fraction of its deviation from the local cubic ...
+CORNER_FRACTION = 0.25
+#: ... and by less than this many times that line's noise (sigma x its amplification), where the
+#: outline turns by more than this at the point. Measured: the blunt trailing edge's flagged
+#: corners turn it by 134-161 degrees; the planted outliers a 90-degree bound cleared (2-3 of the
+#: bench's 165 edge outliers: a line along a cambered side or an edge arc misses by h^2 / R,
+#: which an outlier can make up) by 90-91.
+CORNER_NOISE_FACTOR = 4.0
+CORNER_TURN = np.radians(120.0)
+
+
+def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, sigma: float):
+    """(m,) bool: the flagged points of one section that continue the run of points on one side
+    of them: a corner, where two runs meet (a flat trailing edge's), not an outlier.
+
+    The local cubic through the neighbours on both sides rounds a corner off, and its point is
+    then 0.08-0.26 mm outside it (a NACA open trailing edge, ``bench/bench_foreign.py``: 9 of 11
+    sections flagged). The line in chord length through the 2 nearest points on one side (not
+    across a gap), extrapolated to the point, follows a straight run to its end, within
+    :data:`CORNER_FRACTION` of the point's ``deviation``; an outlier on a smooth stretch is
+    missed by both sides' lines by about its deviation.
+    """
+    m = len(ordered)
+    out = np.zeros(m, dtype=bool)
+    if m < 8:
+        return out
+    cut = np.zeros(m, dtype=bool)  # cut[i]: the step i -> i + 1 is a gap
+    for i, _ in gaps:
+        cut[i] = True
+    before, after = ordered - np.roll(ordered, 1, axis=0), np.roll(ordered, -1, axis=0) - ordered
+    turn = np.abs(np.arctan2(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0],
+                             np.einsum("ij,ij->i", before, after)))
+    for i in np.flatnonzero(flag & (turn > CORNER_TURN)):  # the few flagged points
+        for sign in (-1, 1):
+            idx = (i + sign * np.arange(3)) % m  # the point, then its 2 neighbours on this side
+            if cut[idx[:-1] if sign > 0 else idx[1:]].any():
+                continue
+            q = ordered[idx]
+            h0, h1 = np.linalg.norm(q[0] - q[1]), np.linalg.norm(q[1] - q[2])
+            w = np.array([1.0 + h0 / h1, -h0 / h1])  # the line through q1, q2 at q0
+            tangent = (q[1] - q[2]) / h1
+            r = q[0] - w @ q[1:]
+            miss = abs(float(tangent[0] * r[1] - tangent[1] * r[0]))
+            amplification = float(np.sqrt(1.0 + w @ w))
+            if (miss < CORNER_FRACTION * abs(float(deviation[i]))
+                    and miss < CORNER_NOISE_FACTOR * sigma * amplification + 1e-6):
+                out[i] = True
+    return out
+
+
 def _bounds(sizes) -> list:
     """(start, stop) of consecutive parts of the given sizes."""
     stops = np.cumsum(sizes, dtype=np.int64)
@@ -1511,6 +1566,8 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     threshold = d.threshold(sigma)
     flags = _flags([(ordered, gaps) for _, _, ordered, gaps in prepared], d, threshold, start,
                    size, sigma, absolute)
+    flags = [f & ~_corner(ordered, gaps, f, d.deviation[a:b], sigma)
+             for (_, _, ordered, gaps), f, (a, b) in zip(prepared, flags, bounds, strict=True)]
     n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
     curves = _section_curves(prepared, flags)
