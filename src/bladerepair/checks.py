@@ -217,7 +217,7 @@ def _ordered(measurement, s: int):
 def _one_sided(measurement, s: int) -> bool:
     """Whether section ``s`` is repaired by the deformation alone: no intact section above it
     or none below, and fewer than two on the other side (with two or more, their height trend,
-    extrapolated, fills the gap: ``repair.END_PRIOR_SECTIONS``)."""
+    extrapolated, fills the gap: ``repair.END_PRIOR_CANDIDATES``)."""
     status = measurement.status
     below = sum(status[k] != "defective" for k in range(s))
     above = sum(status[k] != "defective" for k in range(s + 1, measurement.n_sections))
