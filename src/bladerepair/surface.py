@@ -92,6 +92,11 @@ __all__ = [
 #: quarter of the 1 µm asked (room for the deviation between the points where it is measured). The
 #: sections fitted to the synthetic blades' CMM points need n_u = 600-650 (3e-5 to 2e-4 mm).
 LOFT_TOLERANCE = 2.5e-4
+#: The refinement stops when the measured residual is within this share of the goal: it is
+#: measured at 4 points a knot span, and between them the distance can be larger (measured: dense
+#: points of a turbine section projected onto the surface 0.2514 µm off where the probes' largest
+#: was 0.2475, found by the property test of the loft).
+LOFT_MARGIN = 0.95
 
 #: Share of the turning in the resampling measure (see :func:`resample_sections`): half arc
 #: length, half turning. Measured on edge radii down to 0.12 mm (bench/bench_surface.py).
@@ -1444,7 +1449,7 @@ def _loft(curves, heights, frame, *, joins, starts, n_u, degree_v, exponent, tol
         surface, params, u = _loft_once(correspondence, h, frame, n, degree_v, exponent)
         worst = float(np.max(_loft_residuals_near(surface, curves, h, frame, params, u)))
         history.append((n, worst))
-        if worst <= tol:
+        if worst <= LOFT_MARGIN * tol:
             return surface, params, u
         if n >= max_n_u:
             warnings.warn(
