@@ -398,11 +398,8 @@ def _offset_trend(prior, points, feet, i: int, j: int):
     lo = feet[i]
     gap = _arc_table(prior, lo, lo + (feet[j] - lo) % 1.0, 401)[1][-1]
     room = (m - span - 1) // 2  # the two sides may not meet round the section
-    counts = []
-    for steps in (points[(i - np.arange(room + 1)) % m], points[(j + np.arange(room + 1)) % m]):
-        walked = np.cumsum(np.linalg.norm(np.diff(steps, axis=0), axis=1))
-        counts.append(min(room, max(side, 1 + int(np.searchsorted(walked, TREND_REACH * gap)))))
-    n_b, n_a = counts
+    n_b, n_a = (min(room, max(side, _within(points, end, sign, TREND_REACH * gap, room + 1)))
+                for end, sign in ((i, -1), (j, 1)))
     if min(n_b, n_a) < side:
         return None, None
     idx = np.r_[np.arange(i - n_b + 1, i + 1), np.arange(j, j + n_a)] % m
@@ -535,10 +532,17 @@ def _near_gaps(points: np.ndarray, gaps, reach: float = 2.0) -> np.ndarray:
     for i, j in gaps:
         chord = float(np.linalg.norm(points[j] - points[i]))
         for end, sign in ((i, -1), (j, 1)):
-            idx = (end + sign * np.arange(m // 2)) % m
-            walked = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points[idx], axis=0), axis=1))]
-            keep[idx[:max(10, int(np.searchsorted(walked, reach * chord)))]] = True
+            n = min(m // 2, max(10, _within(points, end, sign, reach * chord, m // 2)))
+            keep[(end + sign * np.arange(n)) % m] = True
     return np.flatnonzero(keep)
+
+
+def _within(points: np.ndarray, end: int, sign: int, distance: float, limit: int) -> int:
+    """How many of the ordered ``points`` from ``end`` on (itself included, ``sign`` the way
+    round, at most ``limit``) lie within ``distance`` of it along the polygon."""
+    idx = (end + sign * np.arange(limit)) % len(points)
+    walked = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points[idx], axis=0), axis=1))]
+    return int(np.searchsorted(walked, distance))
 
 
 def _intact_side(defective, i: int, j: int) -> list[int]:
