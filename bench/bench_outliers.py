@@ -132,6 +132,7 @@ class Tally:
         self.planted = defaultdict(int)
         self.by_preset = defaultdict(lambda: [0, 0])
         self.by_location = defaultdict(lambda: [0, 0])
+        self.by_reach = defaultdict(lambda: [0, 0])
         self.clean = 0
         self.false = 0
         self.false_near = 0
@@ -141,11 +142,19 @@ class Tally:
         for o in report.outliers:
             got[o.section_id - 1].add(o.index)
         alone = {sid - 1 for sid in report.in_section_only}
+        # the points the report says a gross outlier would not be found at (rows: header + 1)
+        blind = defaultdict(set)
+        start = np.cumsum([0] + [len(p) for p, *_ in secs])
+        for u in report.unchecked:
+            blind[u.section_id - 1] = {r - 2 - start[u.section_id - 1] for r in u.rows}
         for s, ((p, _, part, _), idx) in enumerate(zip(secs, truth, strict=True)):
             cat = categories(p, part)
             where = "in-section only" if s in alone else "cross-checked"
             for i in idx:
                 hit = i in got[s]
+                reach = "unchecked" if i in blind[s] else "checked"
+                self.by_reach[reach, cat[i]][0] += hit
+                self.by_reach[reach, cat[i]][1] += 1
                 self.planted[cat[i]] += 1
                 self.found[cat[i]] += hit
                 self.by_preset[preset_name, cat[i]][0] += hit
@@ -167,6 +176,14 @@ class Tally:
                            f"({100 * self.found[c] / self.planted[c]:5.1f} %)")
         for (where, c), (f, n) in sorted(self.by_location.items()):
             out.append(f"        {where:16s} {c:15s} {f:4d} / {n:4d}  ({100 * f / n:5.1f} %)")
+        for reach in ("checked", "unchecked"):
+            f = sum(v[0] for (r, _), v in self.by_reach.items() if r == reach)
+            n = sum(v[1] for (r, _), v in self.by_reach.items() if r == reach)
+            by = ", ".join(f"{c} {v[0]}/{v[1]}" for (r, c), v in sorted(self.by_reach.items())
+                           if r == reach)
+            if n:
+                out.append(f"        at {reach + ' points':16s} {f:4d} / {n:4d}  "
+                           f"({100 * f / n:5.1f} %): {by}")
         if verbose:
             for (name, c), (f, n) in sorted(self.by_preset.items()):
                 out.append(f"        {name:10s} {c:15s} {f:4d} / {n:4d}")
@@ -176,6 +193,7 @@ class Tally:
         return {"found": dict(self.found), "planted": dict(self.planted),
                 "by_location": {f"{w}/{c}": v for (w, c), v in sorted(self.by_location.items())},
                 "by_preset": {f"{p}/{c}": v for (p, c), v in sorted(self.by_preset.items())},
+                "by_reach": {f"{r}/{c}": v for (r, c), v in sorted(self.by_reach.items())},
                 "clean_points": self.clean, "clean_flagged": self.false,
                 "clean_flagged_within_3": self.false_near}
 
@@ -216,6 +234,7 @@ def _timed(measurement, clock):
 def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
     rng = np.random.default_rng(seed)
     clean_fp, clean_n, clean_where = 0, 0, defaultdict(int)
+    clean_unchecked = 0
     harsh, sparse = Tally(), Tally()
     clock = []
     for label, secs in cases(rng, noise, presets):
@@ -224,6 +243,7 @@ def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
         report = _timed(as_measurement(secs), clock)
         clean_n += sum(len(p) for p, *_ in secs)
         clean_fp += len(report.outliers)
+        clean_unchecked += report.n_unchecked
         for o in report.outliers:
             p, _, part, _ = secs[o.section_id - 1]
             clean_where[str(categories(p, part)[o.index])] += 1
@@ -239,13 +259,15 @@ def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
             print(f"    {label}: harsh {sum(harsh.found.values()) - f0} / "
                   f"{sum(harsh.planted.values()) - p0}")
     print(f"noise {noise * 1e3:g} um: clean blades: {clean_fp} of {clean_n} points flagged "
-          f"{dict(clean_where)}; {np.mean(clock) * 1e3:.0f} ms CPU per blade (6-12 sections)")
+          f"{dict(clean_where)}; {clean_unchecked} unchecked (a gross outlier there would not be "
+          f"found); {np.mean(clock) * 1e3:.0f} ms CPU per blade (6-12 sections)")
     print("   harsh (every 9th point of every section):")
     print("\n".join(harsh.lines(verbose)))
     print(f"   sparse ({SPARSE_OUTLIERS} per blade, {SPARSE_DRAWS} draws per blade):")
     print("\n".join(sparse.lines(verbose)))
     return {"noise": noise, "seed": seed, "presets": list(presets),
-            "clean": {"points": clean_n, "flagged": clean_fp, "where": dict(clean_where)},
+            "clean": {"points": clean_n, "flagged": clean_fp, "where": dict(clean_where),
+                      "unchecked": clean_unchecked},
             "cpu_per_blade_s": float(np.mean(clock)), "harsh": harsh.to_dict(),
             "sparse": sparse.to_dict()}
 

@@ -76,7 +76,8 @@ def test_outlier_is_a_warning_with_its_line(outlier_file, tmp_path, capsys):
     code = main(["repair", str(path), "--out", str(tmp_path / "out"), "--no-surface", "--quiet"])
     err = _stderr_lines(capsys)
     assert code == 0
-    assert len(err) == 1, err
+    # the outlier, then (after the run) the note on the points the test could not check
+    assert len(err) == 2 and "outlier check:" in err[1], err
     assert err[0].startswith(f"bladerepair repair: warning: {path}: line {line}: section 2: ")
     assert "--drop-outliers" in err[0]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -95,7 +96,8 @@ def test_drop_outliers_leaves_the_point_out(outlier_file, tmp_path, capsys):
                  "--drop-outliers"])
     err = _stderr_lines(capsys)
     assert code == 0
-    assert len(err) == 1 and f"line {line}:" in err[0] and "left out of the repair" in err[0]
+    assert len(err) == 2 and f"line {line}:" in err[0] and "left out of the repair" in err[0]
+    assert "outlier check:" in err[1]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["outliers"]["dropped"] is True
     assert summary["sections"][1]["n_points"] == summary["sections"][0]["n_points"] - 1

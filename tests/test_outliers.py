@@ -396,3 +396,58 @@ def test_a_corner_is_not_an_outlier_but_a_point_off_a_flank_is():
     assert not _corner(bad, [], flag, deviation, 0.001)[5]
     blunt = _wedge(angle=100.0)  # turn 80 degrees at the tip: under CORNER_TURN, left flagged
     assert not _corner(blunt, [], flag, deviation, 0.001)[0]
+
+
+# --- where a gross outlier would not be found --------------------------------------------------
+
+
+def _fan_with_edges(edge_points: int, *, seed: int = 0):
+    """6 fan sections, ``edge_points`` on each edge arc and 21 a side, 1 µm noise."""
+    blade = preset("fan")
+    counts = {"leading_edge": edge_points, "suction": 21, "trailing_edge": edge_points,
+              "pressure": 21}
+    return measure(blade, blade.heights(6), points_per_part=counts, noise=0.001, rng=seed)
+
+
+def _unchecked_rows(report) -> np.ndarray:
+    return np.array([r - 2 for u in report.unchecked for r in u.rows], dtype=np.int64)
+
+
+def test_unchecked_points_are_where_the_outline_turns_or_changes_curvature():
+    """The fan's elliptical edges at 9 points on each edge arc: the unchecked points are edge
+    points and edge/side joins (a part change within one point), never the middle of a side; with
+    25 points on each arc the edges are checked and only joins remain."""
+    for edge_points, edges_left in ((9, True), (25, False)):
+        sim = _fan_with_edges(edge_points)
+        report = find_outliers(_as_measurement(sim))
+        rows = _unchecked_rows(report)
+        assert rows.size and report.n_unchecked == rows.size
+        part = sim.part
+        join = np.zeros(len(part), bool)
+        for s in sim.ids:
+            r = sim.rows(s)
+            change = part[r] != np.roll(part[r], 1)
+            join[r] = change | np.roll(change, -1) | np.roll(change, 1)
+        edge = ((part == 0) | (part == 2)) & ~join
+        assert np.all(join[rows] | edge[rows])
+        assert edge[rows].any() == edges_left
+        doc = report.to_dict()["unchecked"]
+        assert sum(len(u["lines"]) for u in doc) == rows.size
+        assert all(u["largest_threshold"] is None or u["largest_threshold"] > 0.05 for u in doc)
+
+
+def test_outliers_at_checked_points_are_found():
+    """0.05 mm outliers, one at a time, at random points of every section of the fan (9-point
+    edges) that the report does not list as unchecked: found."""
+    sim = _fan_with_edges(9)
+    blind = set(_unchecked_rows(find_outliers(_as_measurement(sim))).tolist())
+    rng = np.random.default_rng(3)
+    missed = []
+    for s in sim.ids:
+        rows = [int(r) for r in sim.rows(s) if int(r) not in blind]
+        for row in rng.choice(rows, 4, replace=False):
+            size = OUTLIER * rng.choice([-1.0, 1.0])
+            got = find_outliers(_as_measurement(sim, _plant(sim, {int(row): size})))
+            if int(row) + 2 not in got.rows:
+                missed.append((int(s), int(row)))
+    assert not missed

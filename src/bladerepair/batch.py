@@ -176,7 +176,7 @@ def run_one(path, out_dir, **repair_options) -> FleetRow:
             shutil.rmtree(out_dir, ignore_errors=True)
         return _failed(path.name, error, seconds, notes)
     result = run.result
-    notes = [one_line(m) for m in getattr(result, "messages", ())] + notes
+    notes = [one_line(m) for m in (*getattr(result, "messages", ()), *run.notes)] + notes
     return FleetRow(path.name, "ok", len(result.sections), len(result.repaired), seconds, "",
                     tuple(notes))
 

@@ -48,7 +48,7 @@ from scipy.spatial import cKDTree
 
 from bladerepair.errors import BladeRepairError, FitError, InputError
 from bladerepair.io.measurement import InputWarning
-from bladerepair.outliers import OutlierReport, find_outliers, without_outliers
+from bladerepair.outliers import GROSS_OUTLIER, OutlierReport, find_outliers, without_outliers
 from bladerepair.section import (
     _as_points2,
     _crossing_pairs,
@@ -97,12 +97,18 @@ class InputChecks:
         Whether the outliers were removed from the measurement.
     chord : float
         Median size of the sections (mm), the unit check's measure.
+    unchecked : str or None
+        One line on the points where a gross outlier would not be found
+        (:attr:`OutlierReport.unchecked`), or None. Not a warning: it is said after a
+        successful run (:attr:`bladerepair.pipeline.RepairRun.notes`), so that a refusal stays
+        one line.
     """
 
     warnings: tuple
     outliers: OutlierReport
     dropped: bool
     chord: float
+    unchecked: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready (``summary.json``)."""
@@ -270,6 +276,40 @@ def _check_defective(measurement, sections: list) -> None:
                 "part)")
 
 
+def _span(values) -> str:
+    """``a-b`` of the smallest and largest value, or ``a`` if they are equal."""
+    lo, hi = min(values), max(values)
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def _id_list(ids) -> str:
+    """Ascending section ids with runs of consecutive ones shortened: ``1-4, 7, 9-11``."""
+    ids = [int(i) for i in ids]
+    runs, start = [], 0
+    for k in range(1, len(ids) + 1):
+        if k == len(ids) or ids[k] != ids[k - 1] + 1:
+            runs.append(_span((ids[start], ids[k - 1])))
+            start = k
+    return ", ".join(runs)
+
+
+def _unchecked_note(label: str, report: OutlierReport) -> str | None:
+    """One line on the points where a gross outlier would not be found
+    (:attr:`OutlierReport.unchecked`), or None if there are none."""
+    if not report.unchecked:
+        return None
+    largest = max(u.largest for u in report.unchecked)
+    upto = f"up to {largest:.3f} mm" if np.isfinite(largest) else "some not tested at all"
+    return (f"{label}: outlier check: {report.n_unchecked} of {report.n_points} points (sections "
+            f"{_id_list(sorted(u.section_id for u in report.unchecked))}) lie where the test "
+            f"allows more than {GROSS_OUTLIER:.3f} mm ({upto}; probe noise "
+            f"{1000 * report.noise:.1f} µm): the outline turns sharply between them or the "
+            "spacing jumps (edges, edge/side joins), so a probe hit on debris there would not be "
+            "found; summary.json lists their lines (outliers.unchecked): more points round a "
+            "sharply turning edge let the test check it; at an edge/side join, where the "
+            "curvature jumps, re-probing the listed points is the check")
+
+
 def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
     """Check a measurement before the repair; drop its outliers if asked.
 
@@ -329,7 +369,7 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
                                     if measurement.status[s] == "defective"])
     checks = InputChecks(warnings=tuple(notes), outliers=report,
                          dropped=bool(drop_outliers and report.outliers),
-                         chord=chord)
+                         chord=chord, unchecked=_unchecked_note(label, report))
     return measurement, checks
 
 

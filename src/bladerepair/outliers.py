@@ -125,6 +125,12 @@ predictor is good, hence the regular windows and the allowances.
    cases (3 presets, 8-40 sections, damaged) is (largest median ratio 0.81), and the bench's
    counts below are unchanged.
 
+9. **What it cannot see.** Each point's threshold (the smaller of the two stages' where both
+   test it) is the smallest deviation that flags it; where it exceeds :data:`GROSS_OUTLIER` the
+   point is listed (:class:`Unchecked`, :attr:`OutlierReport.unchecked`) and the command says
+   how many there are, so that a miss there is not silent. Measured below: the planted outliers
+   at the listed points are the misses.
+
 Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
 12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
 with a defect on either side, 21 and 40 points a side with the positions jittered by 0, 25 % and
@@ -138,6 +144,8 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
     edge                  70 / 70 / 60 %        76 / 76 / 65 %
     edge/side join        36 / 33 / 13 %        52 / 53 / 30 %
     gap end                6 /  6 /  6 %        97 / 87 / 40 %
+    at checked points     93 / 92 / 81 %        96 / 96 / 83 %
+    at unchecked points    4 /  4 /  7 %         3 /  3 / 10 %
 
 Where the misses are: a blade of 6 sections has 4 without a cross-section prediction (the two
 at each end; :attr:`OutlierReport.in_section_only`). Split by that (sparse case, seed 11, 1 / 5 µm;
@@ -227,6 +235,7 @@ __all__ = [
     "CROSS_MODEL_FACTOR",
     "CROSS_NOISE_FACTOR",
     "CROSS_SECTIONS",
+    "GROSS_OUTLIER",
     "IRREGULAR_ALLOWANCE",
     "MEASURED",
     "MISMATCH_RATIO",
@@ -236,6 +245,7 @@ __all__ = [
     "SUSPECT_FRACTION",
     "Outlier",
     "Mismatch",
+    "Unchecked",
     "OutlierReport",
     "SectionDeviations",
     "find_outliers",
@@ -247,6 +257,11 @@ __all__ = [
 #: more off the surface (issue 7); half of it leaves room for the probe noise and the prediction's
 #: own error (3-14 µm on clean sides) and still catches the outliers there.
 ABSOLUTE_THRESHOLD = 0.025
+
+#: A gross outlier (mm): a probe hit on debris 0.05 mm or more off the surface (issue 7). Where
+#: neither stage would flag a deviation this large (:attr:`OutlierReport.unchecked`), the report
+#: says so: the points there do not show one.
+GROSS_OUTLIER = 0.05
 
 #: Noise term: a deviation beyond this many times the prediction's noise (``sigma * a``) is not
 #: noise. Measured: 5 found 59 % of the side outliers at 5 µm noise, 4 finds 79 %, with one
@@ -839,6 +854,40 @@ class Mismatch:
 
 
 @dataclass(frozen=True, slots=True)
+class Unchecked:
+    """The points of one section where a gross outlier would not be found.
+
+    At each point the test allows a deviation (its threshold; the smaller of the in-section and
+    the cross-section stage's where both test it); where that exceeds :data:`GROSS_OUTLIER`, an
+    outlier of that size there is not told from the shape by the points around it: the outline
+    turns sharply between them (an edge probed with few points), the spacing jumps (an
+    edge/side join, a window that has to extrapolate) or the noise is large. Measured on the
+    bench's blades (``bench/bench_outliers.py``, sparse case, 1 / 2 / 5 µm): of the planted
+    0.05 mm outliers at such points 3 / 3 / 16 of 108 / 108 / 156 were found, at the other points
+    414 / 413 / 319 of 432 / 432 / 384 (95.8 / 95.6 / 83.1 %); the clean blades have 1392 / 1403 /
+    1933 such points of 13 183, almost all at edges and edge/side joins.
+
+    Attributes
+    ----------
+    section_id : int
+    rows : tuple of int
+        The points' lines in the measurement file, ascending.
+    largest : float
+        The largest threshold among them (mm); infinite if a point is not tested at all (fewer
+        than 5 points between two gaps).
+    """
+
+    section_id: int
+    rows: tuple
+    largest: float
+
+    def to_dict(self) -> dict:
+        """JSON-ready (an untested point's threshold as null)."""
+        return {"section": self.section_id, "lines": list(self.rows),
+                "largest_threshold": self.largest if np.isfinite(self.largest) else None}
+
+
+@dataclass(frozen=True, slots=True)
 class OutlierReport:
     """The outliers of a measurement.
 
@@ -861,6 +910,8 @@ class OutlierReport:
         at an edge or an edge/side join of these is found far less often (module notes).
     mismatched : tuple of Mismatch
         Sections unlike their neighbours as a whole (step 8).
+    unchecked : tuple of Unchecked
+        Per section, the points where a :data:`GROSS_OUTLIER` would not be found.
     """
 
     outliers: tuple
@@ -870,11 +921,17 @@ class OutlierReport:
     untested_sections: tuple = ()
     in_section_only: tuple = ()
     mismatched: tuple = ()
+    unchecked: tuple = ()
 
     @property
     def rows(self) -> tuple:
         """File lines of the outliers."""
         return tuple(o.row for o in self.outliers)
+
+    @property
+    def n_unchecked(self) -> int:
+        """Points where a :data:`GROSS_OUTLIER` would not be found."""
+        return sum(len(u.rows) for u in self.unchecked)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (``summary.json``)."""
@@ -882,6 +939,7 @@ class OutlierReport:
                 "untested_sections": list(self.untested_sections),
                 "in_section_only": list(self.in_section_only),
                 "mismatched_sections": [x.to_dict() for x in self.mismatched],
+                "unchecked": [x.to_dict() for x in self.unchecked],
                 "outliers": [o.to_dict() for o in self.outliers]}
 
 
@@ -1585,9 +1643,19 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     unreliable = {k for m in mismatched
                   for k in range(m[0] - CROSS_SECTIONS - 1, m[0] + CROSS_SECTIONS + 2)}
     outliers = []
+    unchecked = []
     for k, ((s, order, *_), (a, b), flag, c, extra) in enumerate(zip(prepared, bounds, flags, cross,
                                                                      extras, strict=True)):
         deviation, limit = d.deviation[a:b], threshold[a:b]
+        # the smallest deviation either stage would flag at each point (infinite: not tested)
+        smallest = np.where(d.testable[a:b], limit, np.inf)
+        if c is not None and k not in unreliable:
+            smallest = np.minimum(smallest, c[1])
+        blind = order[smallest > GROSS_OUTLIER]
+        if blind.size:
+            unchecked.append(Unchecked(section_id=int(measurement.section_ids[s]),
+                                   rows=tuple(sorted(int(r) for r in measurement.rows[s][blind])),
+                                   largest=float(smallest[smallest > GROSS_OUTLIER].max())))
         if extra is not None and k not in unreliable:
             deviation = np.where(flag, deviation, c[0])
             limit = np.where(flag, limit, c[1])
@@ -1605,7 +1673,8 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                          n_points=int(measurement.n_points), n_tested=n_tested,
                          untested_sections=tuple(untested), in_section_only=alone,
                          mismatched=tuple(Mismatch(int(measurement.section_ids[prepared[k][0]]), *x)
-                                          for k, *x in mismatched))
+                                          for k, *x in mismatched),
+                         unchecked=tuple(unchecked))
 
 
 def without_outliers(measurement, report: OutlierReport):

@@ -49,7 +49,11 @@ class RepairRun:
     files : tuple of Path
         The files written.
     warnings : tuple of str
-        The warnings of the run, one line each (also in ``summary.json``).
+        The warnings of the run, one line each (also in ``summary.json``), and its notes.
+    notes : tuple of str
+        What the run could not check, one line each (the points where a gross outlier would not
+        be found: :attr:`bladerepair.checks.InputChecks.unchecked`); also in ``summary.json``'s
+        warnings.
     """
 
     result: RepairResult
@@ -58,6 +62,7 @@ class RepairRun:
     timings: dict = field(default_factory=dict)
     files: tuple = ()
     warnings: tuple = ()
+    notes: tuple = ()
 
 
 def write_measured_points(path: Path, result: RepairResult, *, protected=()) -> None:
@@ -194,10 +199,11 @@ def run_repair(
             timings["export"] = time.perf_counter() - t0
             outputs.checkpoint("after_export")
 
+        notes = () if checked.unchecked is None else (checked.unchecked,)
         summary = summary_document(result, timings=timings, extra={
             "input": str(measured), "n_points": int(sum(len(p) for p in measurement.points)),
             "probe_radius": probe_radius,
-            "warnings": [*noted, *(f"{measured}: {m}" for m in result.messages)],
+            "warnings": [*noted, *(f"{measured}: {m}" for m in result.messages), *notes],
             "outliers": checked.to_dict(),
         })
         write_json(outputs.path("summary.json"), summary, protected=protected)
@@ -216,4 +222,5 @@ def run_repair(
         outputs.checkpoint("before_commit")
     return RepairRun(result=result, surface=lofted, out_dir=out_dir, timings=timings,
                      files=tuple(files),
-                     warnings=(*noted, *(f"{measured}: {m}" for m in result.messages)))
+                     warnings=(*noted, *(f"{measured}: {m}" for m in result.messages), *notes),
+                     notes=notes)

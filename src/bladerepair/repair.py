@@ -28,7 +28,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from bladerepair import bspline
-from bladerepair.checks import _local_spacing, span_limit
+from bladerepair.checks import _id_list, _local_spacing, _span, span_limit
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
 from bladerepair.errors import BladeRepairError, InputError, RegistrationError
@@ -649,23 +649,6 @@ def _density_messages(off: dict, part: str, l0: float) -> list[str]:
         out.append(f"sections {_id_list(sids)}: {_span(ms)} points on the {part} part, {verdict} "
                    f"for a {l0:.2f} mm defect (take {bound}, by section: summary.json has each)")
     return out
-
-
-def _span(values) -> str:
-    """``a-b`` of the smallest and largest value, or ``a`` if they are equal."""
-    lo, hi = min(values), max(values)
-    return str(lo) if lo == hi else f"{lo}-{hi}"
-
-
-def _id_list(ids) -> str:
-    """Ascending section ids with runs of consecutive ones shortened: ``1-4, 7, 9-11``."""
-    ids = [int(i) for i in ids]
-    runs, start = [], 0
-    for k in range(1, len(ids) + 1):
-        if k == len(ids) or ids[k] != ids[k - 1] + 1:
-            runs.append(_span((ids[start], ids[k - 1])))
-            start = k
-    return ", ".join(runs)
 
 
 def _prior_sections(defective, below: int, above: int) -> list[int]:

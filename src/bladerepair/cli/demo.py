@@ -46,6 +46,7 @@ def demo_case(preset: str):
 
 
 def run(args) -> int:
+    from bladerepair.cli.options import print_warnings, warnings_printed
     from bladerepair.compare import compare_dir
     from bladerepair.pipeline import run_repair
     from bladerepair.synth import simulate_to_files
@@ -72,7 +73,9 @@ def run(args) -> int:
     stage["imports (OCC, matplotlib)"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     # No report.html from the repair: compare writes it, with the error map, right after.
-    run = run_repair(files.measurement_path, out, quiet=False, report=False)
+    with warnings_printed("demo"):
+        run = run_repair(files.measurement_path, out, quiet=False, report=False)
+    print_warnings("demo", run.notes)
     stage["repair (all stages)"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     comparison = compare_dir(out, files.design_path, surface=run.surface)

@@ -38,5 +38,6 @@ def run(args) -> int:
     # fails: a unit or outlier warning is often the reason of the error that follows.
     with warnings_printed("repair"):
         run = run_repair(Path(args.measured), Path(args.out), quiet=args.quiet, **options)
-    print_warnings("repair", [f"{args.measured}: {m}" for m in run.result.messages])
+    print_warnings("repair", [*(f"{args.measured}: {m}" for m in run.result.messages),
+                              *run.notes])
     return 0
