@@ -97,7 +97,7 @@ class InputChecks:
         Whether the outliers were removed from the measurement.
     chord : float
         Median size of the sections (mm), the unit check's measure.
-    unchecked : str or None
+    unchecked_note : str or None
         One line on the points where a gross outlier would not be found
         (:attr:`OutlierReport.unchecked`), or None. Not a warning: it is said after a
         successful run (:attr:`bladerepair.pipeline.RepairRun.notes`), so that a refusal stays
@@ -108,7 +108,7 @@ class InputChecks:
     outliers: OutlierReport
     dropped: bool
     chord: float
-    unchecked: str | None = None
+    unchecked_note: str | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready (``summary.json``)."""
@@ -369,7 +369,7 @@ def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:
                                     if measurement.status[s] == "defective"])
     checks = InputChecks(warnings=tuple(notes), outliers=report,
                          dropped=bool(drop_outliers and report.outliers),
-                         chord=chord, unchecked=_unchecked_note(label, report))
+                         chord=chord, unchecked_note=_unchecked_note(label, report))
     return measurement, checks
 
 

@@ -52,8 +52,8 @@ class RepairRun:
         The warnings of the run, one line each (also in ``summary.json``), and its notes.
     notes : tuple of str
         What the run could not check, one line each (the points where a gross outlier would not
-        be found: :attr:`bladerepair.checks.InputChecks.unchecked`); also in ``summary.json``'s
-        warnings.
+        be found: :attr:`bladerepair.checks.InputChecks.unchecked_note`); also in the warnings
+        of ``summary.json``.
     """
 
     result: RepairResult
@@ -199,7 +199,7 @@ def run_repair(
             timings["export"] = time.perf_counter() - t0
             outputs.checkpoint("after_export")
 
-        notes = () if checked.unchecked is None else (checked.unchecked,)
+        notes = () if checked.unchecked_note is None else (checked.unchecked_note,)
         summary = summary_document(result, timings=timings, extra={
             "input": str(measured), "n_points": int(sum(len(p) for p in measurement.points)),
             "probe_radius": probe_radius,
