@@ -451,3 +451,45 @@ def test_outliers_at_checked_points_are_found():
             if int(row) + 2 not in got.rows:
                 missed.append((int(s), int(row)))
     assert not missed
+
+
+def _evenly_stepped(name: str, n_points: int, *, seed: int = 0, outlier_at=None):
+    """6 intact sections probed at one arc-length step all round (a CMM program stepping
+    evenly, no extra points at the edges), 1 µm noise; ``outlier_at`` (section, index): moved
+    0.05 mm outwards."""
+    from bladerepair.synth.blade import PART_NAMES
+
+    blade = preset(name)
+    rng = np.random.default_rng(seed)
+    points, rows, start = [], [], 2
+    for k, h in enumerate(blade.heights(6)):
+        sec = blade.section(float(h))
+        lengths = [sec.part_length(p) for p in PART_NAMES]
+        step = sum(lengths) / n_points
+        s = np.concatenate([sec.part_s_at_arc_length(p, ln * np.arange(m) / m)
+                            for p, ln in zip(PART_NAMES, lengths, strict=True)
+                            for m in [max(round(ln / step), 2)]])
+        normal = sec.normal(s)
+        p = sec.point(s) + 0.001 * rng.standard_normal(len(s))[:, None] * normal
+        if outlier_at is not None and outlier_at[0] == k:
+            p[outlier_at[1]] += OUTLIER * normal[outlier_at[1]]
+        points.append(p)
+        rows.append(np.arange(start, start + len(p)))
+        start += len(p)
+    return Measurement(path="even.csv", frame=FRAME, section_ids=np.arange(1, 7),
+                       heights=[float(p[0, 2]) for p in points], status=("intact",) * 6,
+                       points=tuple(points), normals=(None,) * 6, rows=tuple(rows))
+
+
+@pytest.mark.parametrize("name", ["compressor", "fan"])
+def test_a_nose_probed_with_one_or_two_points_is_the_shape_not_an_outlier(name):
+    """Evenly stepped sections, 140 points: the nose tips are 0.1-0.6 mm outside the local cubic
+    on every section (the old test flagged 12 and 5 of them); now none is flagged, and they are
+    listed as unchecked. A 0.05 mm outlier on a side is still found."""
+    m = _evenly_stepped(name, 140)
+    report = find_outliers(m)
+    assert report.outliers == ()
+    assert report.n_unchecked > 0
+    side = len(m.points[2]) // 4                    # the middle of the first side
+    planted = find_outliers(_evenly_stepped(name, 140, outlier_at=(2, side)))
+    assert planted.rows == (int(m.rows[2][side]),)

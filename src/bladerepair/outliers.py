@@ -32,6 +32,14 @@ intact: the gap finder's nose rule fires on an outlier at a small edge):
    through its 2 neighbours on one side continues is a corner (a flat or sharp trailing edge),
    not an outlier (:func:`_corner`): on a NACA open trailing edge 9 of 11 sections' corners were
    flagged, now 1; the bench's planted outliers are found as before, to the point.
+   A flagged point more than :data:`NOSE_DEVIATION` outside its prediction where the outline
+   turns outwards by more than :data:`NOSE_TURN`, with each adjacent section turning as sharply
+   at the same place, is a nose resolved by one or two points (a CMM program stepping evenly
+   round the section), not debris (:func:`_repeated`): listed as unchecked instead. Measured on
+   evenly stepped sections of the presets (70-200 points a section, 3 draws of 6 sections each,
+   1 µm): 237 clean points flagged before, 6 now (a turbine trailing edge at 100 points); the
+   bench's harsh case 2 / 3 / 2 fewer edge outliers found of 648 (every section has one at the
+   same place), 4 / 4 / 3 fewer clean points flagged; the sparse case unchanged.
 4. **Threshold**, per point::
 
        max(ABSOLUTE_THRESHOLD * f, NOISE_FACTOR * sigma * a, MODEL_FACTOR * (E_turn + E_jump))
@@ -141,7 +149,7 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
 
                           harsh                 sparse
     side                  96 / 96 / 80 %        99 / 99 / 93 %
-    edge                  70 / 70 / 60 %        76 / 76 / 65 %
+    edge                  70 / 69 / 60 %        76 / 76 / 65 %
     edge/side join        36 / 33 / 13 %        52 / 53 / 30 %
     gap end                6 /  6 /  6 %        97 / 87 / 40 %
     at checked points     93 / 92 / 81 %        96 / 96 / 83 %
@@ -193,7 +201,7 @@ edge of a section without a cross-section prediction, the in-section stage) is f
 13 183 points of the clean blades at each noise level. In the sparse case 15 / 16 / 14 clean
 points are flagged in 78 558 (7 / 7 / 8 within 3 points of a planted one; without step 7 25 /
 25 / 25, without step 6 25 / 26 / 25): a few at the same place as a planted outlier in an
-adjacent section; in the harsh case 63 / 70 / 56 of 35 066 (without step 7 66 / 74 / 61). The
+adjacent section; in the harsh case 59 / 66 / 53 of 35 066 (without step 7 66 / 74 / 61). The
 fan at 40 sections (10 defective) at 5 µm: 0 clean points flagged at seed 0 (3 without step 7:
 an edge point of section 35 and, by step 5, the same place in 34 and 36), 2 at seed 1 (both
 with and without it, the second last section, above). CPU time (warm caches, best of 20, interleaved with
@@ -343,16 +351,16 @@ _LEAVE_OUT = 3
 #: in the clean blades (of 13 183), outliers found / planted by where they were (harsh case) and
 #: the sparse case.
 MEASURED: dict = {
-    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (453, 648),
-            "edge/side join": (318, 880), "gap end": (1, 16), "clean neighbour flagged": 63,
+    0.001: {"false_positives": 1, "side": (2832, 2939), "edge": (451, 648),
+            "edge/side join": (318, 880), "gap end": (1, 16), "clean neighbour flagged": 59,
             "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (86, 166),
                        "gap end": (29, 30), "clean flagged": 15}},
-    0.002: {"false_positives": 1, "side": (2817, 2939), "edge": (452, 648),
-            "edge/side join": (293, 880), "gap end": (1, 16), "clean neighbour flagged": 70,
+    0.002: {"false_positives": 1, "side": (2817, 2939), "edge": (449, 648),
+            "edge/side join": (293, 880), "gap end": (1, 16), "clean neighbour flagged": 66,
             "sparse": {"side": (177, 179), "edge": (125, 165), "edge/side join": (88, 166),
                        "gap end": (26, 30), "clean flagged": 16}},
-    0.005: {"false_positives": 1, "side": (2355, 2939), "edge": (390, 648),
-            "edge/side join": (118, 880), "gap end": (1, 16), "clean neighbour flagged": 56,
+    0.005: {"false_positives": 1, "side": (2355, 2939), "edge": (388, 648),
+            "edge/side join": (118, 880), "gap end": (1, 16), "clean neighbour flagged": 53,
             "sparse": {"side": (166, 179), "edge": (107, 165), "edge/side join": (50, 166),
                        "gap end": (12, 30), "clean flagged": 14}},
 }
@@ -1064,6 +1072,56 @@ def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, 
     return out
 
 
+#: A flagged point is taken for the shape, not debris (:func:`_repeated`), where the outline turns
+#: by more than this at it, outwards, ...
+NOSE_TURN = np.radians(60.0)
+#: ... and each adjacent section has such a flagged point within this fraction of the camber
+#: length of its place.
+NOSE_PLACE = 0.02
+#: ... and it lies outside its prediction by more than this (mm).
+NOSE_DEVIATION = 2 * GROSS_OUTLIER
+
+
+def _turns(ordered: np.ndarray) -> np.ndarray:
+    """(m,) float: the signed turn (radians, positive to the left: convex on a counter-clockwise
+    section) of the outline at each ordered point, between its two neighbours."""
+    a = ordered - np.roll(ordered, 1, axis=0)
+    b = np.roll(ordered, -1, axis=0) - ordered
+    return np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b))
+
+
+def _repeated(places: list, flags: list, deviations: list, turns: list) -> list:
+    """Per section (m,) bool: the flags that are the blade's shape, not debris: the point lies
+    outside its prediction where the outline turns outwards by more than :data:`NOSE_TURN`, and
+    each adjacent section (the one, for an end section) turns by as much at the same place
+    (camber coordinates, each section's normalised to [0, 1], within :data:`NOSE_PLACE`), at a
+    point or over two steps: a nose resolved by one or two points there too.
+
+    A nose probed with one or two points (a CMM program stepping evenly round the section, no
+    extra points at the edges) is a corner to the local cubic: its tip 0.1-1.1 mm outside the
+    prediction (the presets at 100-140 points a section: 12 and 5 clean tips flagged at 140 on
+    the compressor and the fan). An edge probed with the usual 9 or more points turns by 22
+    degrees a step, 45 over two: this does not apply there. The ambiguity is real (an outlier at
+    such a nose is not told from it), so these points are listed as unchecked instead.
+    """
+    n = len(flags)
+    sharp = []
+    for t in turns:
+        two = t + np.maximum(np.roll(t, 1), np.roll(t, -1))
+        sharp.append((t > NOSE_TURN) | (two > 1.5 * NOSE_TURN))
+    out = []
+    for k in range(n):
+        hit = flags[k] & (deviations[k] > NOSE_DEVIATION) & (turns[k] > NOSE_TURN)
+        for j in (k - 1, k + 1):
+            if not hit.any():
+                break
+            if 0 <= j < n:
+                there = places[j][sharp[j]]
+                hit &= (np.abs(places[k][:, None] - there[None, :]) < NOSE_PLACE).any(axis=1)
+        out.append(hit if n > 1 else np.zeros_like(hit))
+    return out
+
+
 def _bounds(sizes) -> list:
     """(start, stop) of consecutive parts of the given sizes."""
     stops = np.cumsum(sizes, dtype=np.int64)
@@ -1626,6 +1684,13 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                    size, sigma, absolute)
     flags = [f & ~_corner(ordered, gaps, f, d.deviation[a:b], sigma)
              for (_, _, ordered, gaps), f, (a, b) in zip(prepared, flags, bounds, strict=True)]
+    places = []
+    for s, *_ in prepared:
+        t = _ordered(planar[s])[1]
+        places.append((t - t.min()) / max(float(np.ptp(t)), 1e-300))
+    shape = _repeated(places, flags, [d.deviation[a:b] for a, b in bounds],
+                      [_turns(ordered) for _, _, ordered, _ in prepared])
+    flags = [f & ~x for f, x in zip(flags, shape, strict=True)]
     n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)
     curves = _section_curves(prepared, flags)
@@ -1651,15 +1716,18 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         smallest = np.where(d.testable[a:b], limit, np.inf)
         if c is not None and k not in unreliable:
             smallest = np.minimum(smallest, c[1])
-        blind = order[smallest > GROSS_OUTLIER]
-        if blind.size:
-            unchecked.append(Unchecked(section_id=int(measurement.section_ids[s]),
-                                   rows=tuple(sorted(int(r) for r in measurement.rows[s][blind])),
-                                   largest=float(smallest[smallest > GROSS_OUTLIER].max())))
+        # the shape puts these points this far off: an outlier there is not told from it
+        smallest = np.where(shape[k], np.maximum(smallest, np.abs(deviation)), smallest)
+        blind = (smallest > GROSS_OUTLIER) | shape[k]
+        if blind.any():
+            unchecked.append(Unchecked(
+                section_id=int(measurement.section_ids[s]),
+                rows=tuple(sorted(int(r) for r in measurement.rows[s][order[blind]])),
+                largest=float(smallest[blind].max())))
         if extra is not None and k not in unreliable:
             deviation = np.where(flag, deviation, c[0])
             limit = np.where(flag, limit, c[1])
-            flag = flag | extra
+            flag = flag | (extra & ~shape[k])
         for i in np.flatnonzero(flag):
             index = int(order[i])
             outliers.append(Outlier(
