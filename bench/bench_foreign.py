@@ -17,7 +17,8 @@ whole-surface max / RMS and each repaired section's ``gap_max`` (µm), and each 
 CPU seconds. Cases: pressure / suction / LE defect x 1, 2, 5 µm noise x seeds 1-3 (11 sections,
 band 5-8, no near-coincident extra points), plus 7 and 21 sections, the blunt TE (outside the
 method: recorded as it comes), near-coincident points, a band at the tip (sections 9-11) and at
-the root (1-3), and a dense scan (1120 points a section, 2 µm). Writes ``bench/results/foreign.json``
+the root (1-3), a dense scan (1120 points a section, 2 µm) and 140 points with no extra edge
+points (an evenly stepping CMM program). Writes ``bench/results/foreign.json``
 (``--quick``: the 3 defects at 2 µm, seed 1, into ``bench/results/quick/``), prints a table.
 Run: ``.venv/bin/python bench/bench_foreign.py [--quick]``.
 """
@@ -106,10 +107,11 @@ def resample(poly: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(ss, cum, closed[:, 0]), np.interp(ss, cum, closed[:, 1])])
 
 
-def measure_section(z, rng, *, te, points, noise, mindist) -> np.ndarray:
+def measure_section(z, rng, *, te, points, noise, mindist, edge_points=9) -> np.ndarray:
     """CMM points (x, y) of the section at z: ``points`` evenly in arc length (jittered by +-35 %
-    of a step, random start), 9 more over +-1.2 mm round each edge (the extremes along the
-    stagger direction; those within ``mindist`` of a point already taken dropped), noise."""
+    of a step, random start), ``edge_points`` more over +-1.2 mm round each edge (the extremes
+    along the stagger direction; those within ``mindist`` of a point already taken dropped),
+    noise."""
     poly = profile(z, te)
     s = np.sort(np.mod(np.arange(points) / points + rng.uniform(-0.35, 0.35, points) / points
                        + rng.uniform(), 1.0))
@@ -119,7 +121,7 @@ def measure_section(z, rng, *, te, points, noise, mindist) -> np.ndarray:
     g = params(z)["stagger"]
     along = poly @ [np.cos(g), np.sin(g)]
     s_edges = s_vertex[[np.argmin(along), np.argmax(along)]]
-    extra = (s_edges[:, None] + np.linspace(-1.2, 1.2, 9) / length).ravel()
+    extra = (s_edges[:, None] + np.linspace(-1.2, 1.2, edge_points) / length).ravel()
     both = resample(poly, np.concatenate([s, extra]))
     pts, ex = both[:points], both[points:]
     if mindist > 0:
@@ -143,7 +145,7 @@ def defect_keep(pts: np.ndarray, z: float, defect: str) -> np.ndarray:
 
 
 def make_blade(out: Path, *, te="round", defect="pressure", sections=11, seed=0, noise=0.001,
-               points=140, band=(4, 7), mindist=0.0) -> dict:
+               points=140, band=(4, 7), mindist=0.0, edge_points=9) -> dict:
     """Write ``out/measured.csv`` (shuffled rows section,status,x,y,z) and ``out/design.csv``.
 
     ``band``: first and last 0-based index of the defective sections (``defect="none"``: none).
@@ -155,7 +157,8 @@ def make_blade(out: Path, *, te="round", defect="pressure", sections=11, seed=0,
     heights = np.unique(np.round(np.linspace(0.0, SPAN, sections) + jit, 3))
     blocks, defective = [], []
     for i, z in enumerate(heights):
-        pts = measure_section(z, rng, te=te, points=points, noise=noise, mindist=mindist)
+        pts = measure_section(z, rng, te=te, points=points, noise=noise, mindist=mindist,
+                              edge_points=edge_points)
         bad = defect != "none" and band[0] <= i <= band[1]
         if bad:
             pts = pts[defect_keep(pts, z, defect)]
@@ -194,6 +197,7 @@ class Case:
     te: str = "round"
     mindist: float = 0.05
     points: int = 140
+    edge_points: int = 9
     tag: str = "grid"
 
     @property
@@ -213,7 +217,8 @@ def cases(quick: bool) -> list[Case]:
                    Case("pressure", 0.005, mindist=0.0, tag="near-coincident")] + [
         Case(d, 0.002, s, band=(8, 10), tag="tip band") for d in DEFECTS for s in (1, 2)] + [
         Case(d, 0.002, 1, band=(0, 2), tag="root band") for d in DEFECTS] + [
-        Case(d, 0.002, 1, points=1120, tag="1120 points") for d in DEFECTS]
+        Case(d, 0.002, 1, points=1120, tag="1120 points") for d in DEFECTS] + [
+        Case(d, 0.002, 1, edge_points=0, tag="no edge points") for d in DEFECTS]
 
 
 def cli() -> list[str]:
@@ -281,7 +286,8 @@ def run_case(case: Case, bladerepair: list[str]) -> dict:
         tmp = Path(tmp)
         row["blade"] = make_blade(tmp, te=case.te, defect=case.defect, sections=case.sections,
                                   seed=case.seed, noise=case.noise, band=case.band,
-                                  mindist=case.mindist, points=case.points)
+                                  mindist=case.mindist, points=case.points,
+                                  edge_points=case.edge_points)
         rep = run([*bladerepair, "repair", "measured.csv", "--out", "out", "--quiet"], tmp)
         row["repair"] = {"rc": rep["rc"], "error": error_line(rep), "wall_s": rep["wall_s"],
                          "cpu_s": rep["cpu_s"], **warnings_of(rep)}
