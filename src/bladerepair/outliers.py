@@ -32,14 +32,17 @@ intact: the gap finder's nose rule fires on an outlier at a small edge):
    through its 2 neighbours on one side continues is a corner (a flat or sharp trailing edge),
    not an outlier (:func:`_corner`): on a NACA open trailing edge 9 of 11 sections' corners were
    flagged, now 1; the bench's planted outliers are found as before, to the point.
-   A flagged point more than :data:`NOSE_DEVIATION` outside its prediction where the outline
-   turns outwards by more than :data:`NOSE_TURN`, with each adjacent section turning as sharply
-   at the same place, is a nose resolved by one or two points (a CMM program stepping evenly
-   round the section), not debris (:func:`_repeated`): listed as unchecked instead. Measured on
-   evenly stepped sections of the presets (70-200 points a section, 3 draws of 6 sections each,
-   1 µm): 237 clean points flagged before, 6 now (a turbine trailing edge at 100 points); the
-   bench's harsh case 2 / 3 / 2 fewer edge outliers found of 648 (every section has one at the
-   same place), 4 / 4 / 3 fewer clean points flagged; the sparse case unchanged.
+   A flagged point more than :data:`NOSE_DEVIATION` off its prediction where the outline turns
+   outwards by more than :data:`NOSE_TURN` (at the point, or 1.5 times that over its two steps),
+   with each adjacent section turning as sharply at the same place, is a nose resolved by one or
+   two points (a CMM program stepping evenly round the section; the tip outside the local cubic,
+   the points beside it inside), not debris (:func:`_repeated`): listed as unchecked instead.
+   Measured on evenly stepped sections of the presets (70-200 points a section, 3 draws of 6
+   sections each, 1 µm): 237 clean points flagged before, 6 now (a turbine trailing edge at 100
+   points); on the foreign blades so probed (``bench/bench_foreign.py``, 140 points, no extra
+   edge points) 4 a blade before, 0 now; the bench's harsh case 2 / 3 / 2 fewer edge outliers
+   found of 648 (every section has one at the same place), 4 / 4 / 3 fewer clean points
+   flagged; the sparse case unchanged.
 4. **Threshold**, per point::
 
        max(ABSOLUTE_THRESHOLD * f, NOISE_FACTOR * sigma * a, MODEL_FACTOR * (E_turn + E_jump))
@@ -1073,12 +1076,13 @@ def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, 
 
 
 #: A flagged point is taken for the shape, not debris (:func:`_repeated`), where the outline turns
-#: by more than this at it, outwards, ...
+#: outwards by more than this at it (or 1.5 times this over its two steps), ...
 NOSE_TURN = np.radians(60.0)
-#: ... and each adjacent section has such a flagged point within this fraction of the camber
-#: length of its place.
+#: ... each adjacent section turns as sharply within this fraction of the camber length of its
+#: place, ...
 NOSE_PLACE = 0.02
-#: ... and it lies outside its prediction by more than this (mm).
+#: ... and it lies off its prediction by more than this (mm): a planted 0.05 mm outlier at a
+#: well-probed edge does not.
 NOSE_DEVIATION = 2 * GROSS_OUTLIER
 
 
@@ -1091,18 +1095,20 @@ def _turns(ordered: np.ndarray) -> np.ndarray:
 
 
 def _repeated(places: list, flags: list, deviations: list, turns: list) -> list:
-    """Per section (m,) bool: the flags that are the blade's shape, not debris: the point lies
-    outside its prediction where the outline turns outwards by more than :data:`NOSE_TURN`, and
-    each adjacent section (the one, for an end section) turns by as much at the same place
-    (camber coordinates, each section's normalised to [0, 1], within :data:`NOSE_PLACE`), at a
-    point or over two steps: a nose resolved by one or two points there too.
+    """Per section (m,) bool: the flags that are the blade's shape, not debris: the point is more
+    than :data:`NOSE_DEVIATION` off its prediction where the outline turns outwards sharply (by
+    more than :data:`NOSE_TURN` at the point, or 1.5 times that over the two steps around it),
+    and each adjacent section (the one, for an end section) turns as sharply at the same place
+    (camber coordinates, each section's normalised to [0, 1], within :data:`NOSE_PLACE`): a nose
+    resolved by one or two points there too.
 
     A nose probed with one or two points (a CMM program stepping evenly round the section, no
     extra points at the edges) is a corner to the local cubic: its tip 0.1-1.1 mm outside the
-    prediction (the presets at 100-140 points a section: 12 and 5 clean tips flagged at 140 on
-    the compressor and the fan). An edge probed with the usual 9 or more points turns by 22
-    degrees a step, 45 over two: this does not apply there. The ambiguity is real (an outlier at
-    such a nose is not told from it), so these points are listed as unchecked instead.
+    prediction, the points beside it inside (the presets at 100-140 points a section: 12 and 5
+    clean tips flagged at 140 on the compressor and the fan). An edge probed with the usual 9
+    or more points turns by 22 degrees a step, 45 over two: this does not apply there. The
+    ambiguity is real (an outlier at such a nose is not told from it), so these points are
+    listed as unchecked instead.
     """
     n = len(flags)
     sharp = []
@@ -1111,7 +1117,7 @@ def _repeated(places: list, flags: list, deviations: list, turns: list) -> list:
         sharp.append((t > NOSE_TURN) | (two > 1.5 * NOSE_TURN))
     out = []
     for k in range(n):
-        hit = flags[k] & (deviations[k] > NOSE_DEVIATION) & (turns[k] > NOSE_TURN)
+        hit = flags[k] & (np.abs(deviations[k]) > NOSE_DEVIATION) & sharp[k]
         for j in (k - 1, k + 1):
             if not hit.any():
                 break
