@@ -272,8 +272,8 @@ def _check_defective(measurement, sections: list) -> None:
                 f"{label}: section {sid}: no usable feature on its sound points (neither both edge "
                 "circles O1, O2, nor the chord, nor the maximum thickness), so it cannot be "
                 "registered to its intact neighbour and, as in Lyu et al. (2017, section 5.1), it "
-                "is not repaired; measure more of its sound surface (both edges, or the thickest "
-                "part)")
+                "is not repaired; measure more of its sound surface (both edges, each with "
+                "several points round its arc, or the thickest part)")
 
 
 def _span(values) -> str:
