@@ -493,3 +493,40 @@ def test_a_nose_probed_with_one_or_two_points_is_the_shape_not_an_outlier(name):
     side = len(m.points[2]) // 4                    # the middle of the first side
     planted = find_outliers(_evenly_stepped(name, 140, outlier_at=(2, side)))
     assert planted.rows == (int(m.rows[2][side]),)
+
+
+def _naca_evenly_stepped(n_points: int = 140, *, seed: int = 0) -> Measurement:
+    """6 NACA sections (chord 50 -> 40 mm, 12 -> 8 % thick, twisted by 4 degrees a section)
+    probed at one arc-length step all round, 2 µm noise: a nose that is no circle, resolved by a
+    point or two."""
+    from naca import naca_sides
+
+    rng = np.random.default_rng(seed)
+    x = 0.5 * (1 - np.cos(np.linspace(0, np.pi, 2000)))
+    points, rows, start = [], [], 2
+    for k in range(6):
+        lower, upper = naca_sides(x, 0.12 - 0.008 * k)
+        ring = np.r_[upper[::-1], lower[1:-1]] * (50.0 - 2.0 * k)  # counter-clockwise
+        a = np.radians(4.0 * k)
+        ring = ring @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+        step = np.linalg.norm(np.diff(np.r_[ring, ring[:1]], axis=0), axis=1)
+        cum = np.r_[0, np.cumsum(step)]
+        s = (np.arange(n_points) + rng.uniform()) / n_points * cum[-1]
+        p = np.c_[np.interp(s, cum, np.r_[ring[:, 0], ring[0, 0]]),
+                  np.interp(s, cum, np.r_[ring[:, 1], ring[0, 1]])]
+        p += 0.002 * rng.standard_normal(p.shape)
+        points.append(np.c_[p, np.full(len(p), 12.0 * k)])
+        rows.append(np.arange(start, start + len(p)))
+        start += len(p)
+    return Measurement(path="naca.csv", frame=FRAME, section_ids=np.arange(1, 7),
+                       heights=[12.0 * k for k in range(6)], status=("intact",) * 6,
+                       points=tuple(points), normals=(None,) * 6, rows=tuple(rows))
+
+
+def test_a_naca_nose_probed_with_a_point_or_two_is_not_an_outlier():
+    """The nose rule on a shape no preset resembles: no clean point flagged, the noses listed as
+    unchecked."""
+    for seed in range(3):
+        report = find_outliers(_naca_evenly_stepped(seed=seed))
+        assert report.outliers == (), [(o.section_id, o.row) for o in report.outliers]
+        assert report.n_unchecked > 0
