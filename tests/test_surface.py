@@ -550,3 +550,17 @@ def test_loft_through_the_noses_follows_a_filled_leading_edge():
 
     assert worst(loft(sections, result.frame)) < 0.04
     assert worst(loft(sections, result.frame, correspondence="joins")) > 0.1  # the old way
+
+
+def test_the_part_order_refusal_names_the_file_s_section_ids_when_given():
+    from types import SimpleNamespace
+
+    c = ellipse_curve(0.0)
+    joins = np.array([0.1, 0.4, 0.6, 0.9])
+    a = SimpleNamespace(curve=c, height=0.0, joins=joins,
+                        part_names=("leading_edge", "suction", "trailing_edge", "pressure"))
+    b = SimpleNamespace(**{**vars(a), "height": 5.0,
+                           "part_names": ("leading_edge", "pressure", "trailing_edge", "suction")})
+    with pytest.raises(InputError, match=r"^section 7 names its parts leading_edge, pressure"):
+        loft([a, b, SimpleNamespace(**{**vars(a), "height": 10.0})], n_u=64,
+             section_ids=[6, 7, 8])

@@ -187,7 +187,8 @@ def run_repair(
 
             t0 = time.perf_counter()
             try:
-                lofted = loft([rep.section for rep in result.sections], result.frame)
+                lofted = loft([rep.section for rep in result.sections], result.frame,
+                              section_ids=[rep.section_id for rep in result.sections])
             except InputError as error:  # the loft's sections are the file's: name it
                 raise InputError(f"{measured}: {error}") from None
             timings["loft"] = time.perf_counter() - t0

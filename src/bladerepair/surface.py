@@ -1471,9 +1471,12 @@ def _round4(n: float) -> int:
 
 
 def loft(sections, frame: Frame | None = None, *, correspondence: str = "noses",
-         **options) -> BladeSurface:
+         section_ids=None, **options) -> BladeSurface:
     """:func:`loft_sections` of :class:`~bladerepair.section.Section` objects, in increasing
     height; their parts must come in the same order.
+
+    ``section_ids``: the sections' ids in the file, for the messages (by default they name a
+    section by its height).
 
     ``correspondence``: which points of the sections the surface joins up.
 
@@ -1499,10 +1502,16 @@ def loft(sections, frame: Frame | None = None, *, correspondence: str = "noses",
     if len(set(orders)) > 1:
         # The same join index must be the same boundary on every section (joins_u relies on it).
         usual = max(set(orders), key=orders.count)
-        odd = [f"{s.height:.6g}" for s, o in zip(sections, orders, strict=True) if o != usual]
+        odd = [k for k, o in enumerate(orders) if o != usual]
+        plural = "s" if len(odd) > 1 else ""
+        if section_ids is None:
+            which = (f"the section{plural} at height "
+                     f"{', '.join(f'{sections[k].height:.6g}' for k in odd)} mm")
+        else:
+            which = f"section{plural} {', '.join(str(int(section_ids[k])) for k in odd)}"
         other = next(o for o in orders if o != usual)
         raise InputError(
-            f"the section{'s' if len(odd) > 1 else ''} at height {', '.join(odd)} mm "
+            f"{which} "
             f"name{'' if len(odd) > 1 else 's'} its parts {', '.join(other)} round the section, "
             f"the other {len(orders) - len(odd)} {', '.join(usual)}: a section whose sides or "
             "edges are named the other way round; check its points (a gross outlier, a missing "
