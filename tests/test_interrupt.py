@@ -304,7 +304,7 @@ def test_an_export_failure_leaves_the_previous_outputs(measured, tmp_path, monke
         Path(path).write_bytes(b"half an IGES file")
         raise ExportError("IGES writer failed (injected)")
 
-    monkeypatch.setattr("bladerepair.surface.loft", lambda sections, frame: object())
+    monkeypatch.setattr("bladerepair.surface.loft", lambda sections, frame, **options: object())
     monkeypatch.setattr(bladerepair.io.cad, "write_step", step)
     monkeypatch.setattr(bladerepair.io.cad, "write_iges", broken_iges)
     code = main(["repair", str(measured), "--out", str(out), "--quiet", "--samples",
