@@ -232,6 +232,7 @@ from bladerepair.section import (
     _order_sections,
     _polygon_centroid,
     _signed_area,
+    camber_fractions,
     defect_gaps,
     find_gaps,
     nearest_intact,
@@ -1024,6 +1025,14 @@ def _flags(sections, d: SectionDeviations, threshold: np.ndarray, start, size, s
     return flags
 
 
+def _turns(ordered: np.ndarray) -> np.ndarray:
+    """(m,) float: the signed turn (radians, positive to the left: convex on a counter-clockwise
+    section) of the outline at each ordered point, between its two neighbours."""
+    a = ordered - np.roll(ordered, 1, axis=0)
+    b = np.roll(ordered, -1, axis=0) - ordered
+    return np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b))
+
+
 #: A flagged point is a corner (see :func:`_corner`) when the line through the 2 nearest points
 #: on one side misses it by less than this fraction of its deviation from the local cubic ...
 CORNER_FRACTION = 0.25
@@ -1036,7 +1045,8 @@ CORNER_NOISE_FACTOR = 4.0
 CORNER_TURN = np.radians(120.0)
 
 
-def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, sigma: float):
+def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, sigma: float,
+            turns: np.ndarray | None = None):
     """(m,) bool: the flagged points of one section that continue the run of points on one side
     of them: a corner, where two runs meet (a flat trailing edge's), not an outlier.
 
@@ -1045,7 +1055,8 @@ def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, 
     sections flagged). The line in chord length through the 2 nearest points on one side (not
     across a gap), extrapolated to the point, follows a straight run to its end, within
     :data:`CORNER_FRACTION` of the point's ``deviation``; an outlier on a smooth stretch is
-    missed by both sides' lines by about its deviation.
+    missed by both sides' lines by about its deviation. ``turns``: :func:`_turns` of
+    ``ordered``, if already known.
     """
     m = len(ordered)
     out = np.zeros(m, dtype=bool)
@@ -1054,9 +1065,7 @@ def _corner(ordered: np.ndarray, gaps, flag: np.ndarray, deviation: np.ndarray, 
     cut = np.zeros(m, dtype=bool)  # cut[i]: the step i -> i + 1 is a gap
     for i, _ in gaps:
         cut[i] = True
-    before, after = ordered - np.roll(ordered, 1, axis=0), np.roll(ordered, -1, axis=0) - ordered
-    turn = np.abs(np.arctan2(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0],
-                             np.einsum("ij,ij->i", before, after)))
+    turn = np.abs(_turns(ordered) if turns is None else turns)
     for i in np.flatnonzero(flag & (turn > CORNER_TURN)):  # the few flagged points
         for sign in (-1, 1):
             idx = (i + sign * np.arange(3)) % m  # the point, then its 2 neighbours on this side
@@ -1084,14 +1093,6 @@ NOSE_PLACE = 0.02
 #: ... and it lies off its prediction by more than this (mm): a planted 0.05 mm outlier at a
 #: well-probed edge does not.
 NOSE_DEVIATION = 2 * GROSS_OUTLIER
-
-
-def _turns(ordered: np.ndarray) -> np.ndarray:
-    """(m,) float: the signed turn (radians, positive to the left: convex on a counter-clockwise
-    section) of the outline at each ordered point, between its two neighbours."""
-    a = ordered - np.roll(ordered, 1, axis=0)
-    b = np.roll(ordered, -1, axis=0) - ordered
-    return np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b))
 
 
 def _repeated(places: list, flags: list, deviations: list, turns: list) -> list:
@@ -1646,6 +1647,7 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     planar = [frame.to_plane(p)[0] for p in measurement.points]
     _order_sections(planar)  # all at once into the ordering cache, which the loop then reads
     not_intact = np.array([st != "intact" for st in measurement.status], dtype=bool)
+    places = []
     for s in range(measurement.n_sections):
         uv = planar[s]
         try:
@@ -1657,6 +1659,7 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
             untested.append(int(measurement.section_ids[s]))
             continue
         ordered = uv[order]
+        camber = _ordered(uv)[1]
         # An intact section has no gap by definition; the gap finder's nose rule (a step that
         # turns the outline by > 120 degrees) fires on an outlier at a small edge, which would
         # cut the windows there and hide it.
@@ -1665,11 +1668,12 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
         if measurement.status[s] == "intact":
             gaps = []
         elif measurement.status[s] == "defective":
-            gaps = defect_gaps(ordered, _ordered(uv)[1],
+            gaps = defect_gaps(ordered, camber,
                                [_ordered(planar[k]) for k in nearest_intact(not_intact, s)])
         else:
             gaps = find_gaps(ordered)
         prepared.append((s, order, ordered, gaps))
+        places.append(camber_fractions(camber))   # where its points are, to compare sections
     if not prepared:
         return OutlierReport(outliers=(), noise=0.0 if noise is None else float(noise),
                              n_points=int(measurement.n_points), n_tested=0,
@@ -1688,14 +1692,11 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     threshold = d.threshold(sigma)
     flags = _flags([(ordered, gaps) for _, _, ordered, gaps in prepared], d, threshold, start,
                    size, sigma, absolute)
-    flags = [f & ~_corner(ordered, gaps, f, d.deviation[a:b], sigma)
-             for (_, _, ordered, gaps), f, (a, b) in zip(prepared, flags, bounds, strict=True)]
-    places = []
-    for s, *_ in prepared:
-        t = _ordered(planar[s])[1]
-        places.append((t - t.min()) / max(float(np.ptp(t)), 1e-300))
-    shape = _repeated(places, flags, [d.deviation[a:b] for a, b in bounds],
-                      [_turns(ordered) for _, _, ordered, _ in prepared])
+    turns = [_turns(ordered) for _, _, ordered, _ in prepared]
+    flags = [f & ~_corner(ordered, gaps, f, d.deviation[a:b], sigma, turns=t)
+             for (_, _, ordered, gaps), f, (a, b), t in zip(prepared, flags, bounds, turns,
+                                                            strict=True)]
+    shape = _repeated(places, flags, [d.deviation[a:b] for a, b in bounds], turns)
     flags = [f & ~x for f, x in zip(flags, shape, strict=True)]
     n_tested = int(d.testable.sum())
     heights = np.array([measurement.heights[s] for s, *_ in prepared], dtype=np.float64)

@@ -39,6 +39,7 @@ __all__ = [
     "Ellipse",
     "Frame",
     "Section",
+    "camber_fractions",
     "defect_gaps",
     "edge_shape",
     "find_gaps",
@@ -1107,6 +1108,13 @@ def nearest_intact(defective, s: int) -> list[int]:
     return [int(k) for k in (below[-1:].tolist() + above[:1].tolist())]
 
 
+def camber_fractions(camber) -> np.ndarray:
+    """Camber coordinates normalised to [0, 1] over the section: places that compare between
+    sections of different size."""
+    t = np.asarray(camber, dtype=np.float64)
+    return (t - t.min()) / max(float(np.ptp(t)), 1e-300)
+
+
 def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
     """The gaps of a defective section (:func:`find_gaps`) that are not also in its intact
     neighbours: the gaps a defect made.
@@ -1143,7 +1151,7 @@ def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
         return gaps
 
     def places(p, t, g):
-        tn = (t - t.min()) / max(float(np.ptp(t)), 1e-300)
+        tn = camber_fractions(t)
         i, j = np.array(g, dtype=np.intp).reshape(-1, 2).T
         return 0.5 * (tn[i] + tn[j]), np.linalg.norm(p[j] - p[i], axis=1)
 
