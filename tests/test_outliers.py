@@ -453,6 +453,18 @@ def test_outliers_at_checked_points_are_found():
     assert not missed
 
 
+def _intact(path: str, points: list) -> Measurement:
+    """Intact sections of (m, 3) points at heights z, as a file written in order (header on
+    line 1)."""
+    sizes = [len(p) for p in points]
+    starts = 2 + np.r_[0, np.cumsum(sizes)[:-1]]
+    n = len(points)
+    return Measurement(path=path, frame=FRAME, section_ids=np.arange(1, n + 1),
+                       heights=[float(p[0, 2]) for p in points], status=("intact",) * n,
+                       points=tuple(points), normals=(None,) * n,
+                       rows=tuple(np.arange(a, a + m) for a, m in zip(starts, sizes, strict=True)))
+
+
 def _evenly_stepped(name: str, n_points: int, *, seed: int = 0, outlier_at=None):
     """6 intact sections probed at one arc-length step all round (a CMM program stepping
     evenly, no extra points at the edges), 1 µm noise; ``outlier_at`` (section, index): moved
@@ -461,7 +473,7 @@ def _evenly_stepped(name: str, n_points: int, *, seed: int = 0, outlier_at=None)
 
     blade = preset(name)
     rng = np.random.default_rng(seed)
-    points, rows, start = [], [], 2
+    points = []
     for k, h in enumerate(blade.heights(6)):
         sec = blade.section(float(h))
         lengths = [sec.part_length(p) for p in PART_NAMES]
@@ -474,11 +486,7 @@ def _evenly_stepped(name: str, n_points: int, *, seed: int = 0, outlier_at=None)
         if outlier_at is not None and outlier_at[0] == k:
             p[outlier_at[1]] += OUTLIER * normal[outlier_at[1]]
         points.append(p)
-        rows.append(np.arange(start, start + len(p)))
-        start += len(p)
-    return Measurement(path="even.csv", frame=FRAME, section_ids=np.arange(1, 7),
-                       heights=[float(p[0, 2]) for p in points], status=("intact",) * 6,
-                       points=tuple(points), normals=(None,) * 6, rows=tuple(rows))
+    return _intact("even.csv", points)
 
 
 @pytest.mark.parametrize("name", ["compressor", "fan"])
@@ -503,7 +511,7 @@ def _naca_evenly_stepped(n_points: int = 140, *, seed: int = 0) -> Measurement:
 
     rng = np.random.default_rng(seed)
     x = 0.5 * (1 - np.cos(np.linspace(0, np.pi, 2000)))
-    points, rows, start = [], [], 2
+    points = []
     for k in range(6):
         lower, upper = naca_sides(x, 0.12 - 0.008 * k)
         ring = np.r_[upper[::-1], lower[1:-1]] * (50.0 - 2.0 * k)  # counter-clockwise
@@ -516,11 +524,7 @@ def _naca_evenly_stepped(n_points: int = 140, *, seed: int = 0) -> Measurement:
                   np.interp(s, cum, np.r_[ring[:, 1], ring[0, 1]])]
         p += 0.002 * rng.standard_normal(p.shape)
         points.append(np.c_[p, np.full(len(p), 12.0 * k)])
-        rows.append(np.arange(start, start + len(p)))
-        start += len(p)
-    return Measurement(path="naca.csv", frame=FRAME, section_ids=np.arange(1, 7),
-                       heights=[12.0 * k for k in range(6)], status=("intact",) * 6,
-                       points=tuple(points), normals=(None,) * 6, rows=tuple(rows))
+    return _intact("naca.csv", points)
 
 
 def test_a_naca_nose_probed_with_a_point_or_two_is_not_an_outlier():
