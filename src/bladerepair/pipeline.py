@@ -201,10 +201,11 @@ def run_repair(
             outputs.checkpoint("after_export")
 
         notes = () if checked.unchecked_note is None else (checked.unchecked_note,)
+        said = (*noted, *(f"{measured}: {m}" for m in result.messages), *notes)
         summary = summary_document(result, timings=timings, extra={
             "input": str(measured), "n_points": int(sum(len(p) for p in measurement.points)),
             "probe_radius": probe_radius,
-            "warnings": [*noted, *(f"{measured}: {m}" for m in result.messages), *notes],
+            "warnings": list(said),
             "outliers": checked.to_dict(),
         })
         write_json(outputs.path("summary.json"), summary, protected=protected)
@@ -223,5 +224,4 @@ def run_repair(
         outputs.checkpoint("before_commit")
     return RepairRun(result=result, surface=lofted, out_dir=out_dir, timings=timings,
                      files=tuple(files),
-                     warnings=(*noted, *(f"{measured}: {m}" for m in result.messages), *notes),
-                     notes=notes)
+                     warnings=said, notes=notes)
