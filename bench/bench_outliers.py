@@ -13,7 +13,15 @@ the case ``bladerepair repair`` meets.
 
 Detection is also split by where the section lies: with a cross-section prediction (two measured
 sections on either side) or judged against its own points only (``OutlierReport.in_section_only``:
-the two sections at each end).
+the two sections at each end); and by whether the report lists the point as one where a gross
+outlier would not be found (``OutlierReport.unchecked``).
+
+The same on **foreign blades** (``foreign`` in the JSON), the geometry of ``bench_foreign.py``
+that no threshold was tuned on: NACA noses (not circles), uneven heights, positions jittered,
+140 points a section plus 9 round each edge; 7 blades (intact with 11 and 7 sections; a
+pressure, suction or leading-edge defect on sections 5-8; 21 sections with a pressure defect;
+no extra edge points), :data:`FOREIGN_DRAWS` sparse draws each. There an edge is the 1.2 mm of
+arc length either side of its extreme.
 
 Run: ``.venv/bin/python bench/bench_outliers.py [-v] [--quick] [--noise 0.001 0.002 0.005]``
 (probe noise in mm); prints the tables quoted in ``bladerepair.outliers`` and writes
@@ -41,7 +49,68 @@ OUTLIER = 0.05
 #: Outliers per blade and draws per blade in the sparse case.
 SPARSE_OUTLIERS = 3
 SPARSE_DRAWS = 6
+#: Sparse draws per foreign blade (7 blades: 378 outliers a noise level).
+FOREIGN_DRAWS = 18
 CATEGORIES = ("side", "edge", "edge/side join", "gap end")
+
+
+def foreign_sections(rng, noise, *, sections=11, band=None, defect="pressure", edge_points=9,
+                     points=140, mindist=0.05):
+    """A foreign blade's sections (``bench_foreign``: NACA noses, uneven heights, jittered
+    positions), as (points, normals, part, status) ordered round each section. Parts: within
+    1.2 mm of arc length of an edge's extreme (where the extra edge points go) the edge, else the
+    side; ``band`` (first, last 0-based index) is defective, ``defect`` as in ``bench_foreign``;
+    an extra edge point within ``mindist`` (mm) of an evenly stepped one is not taken (as in
+    ``bench_foreign``)."""
+    from bench_foreign import SPAN, defect_keep, params, profile, resample
+
+    jit = rng.uniform(-0.3, 0.3, sections) * (SPAN / (sections - 1))
+    jit[[0, -1]] = 0.0
+    out = []
+    for i, z in enumerate(np.linspace(0.0, SPAN, sections) + jit):
+        poly = profile(z)
+        closed = np.vstack([poly, poly[:1]])
+        cum = np.r_[0, np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))]
+        length = cum[-1]
+        g = params(z)["stagger"]
+        along = poly @ [np.cos(g), np.sin(g)]
+        edges = cum[[np.argmin(along), np.argmax(along)]] / length
+        s = np.mod(np.arange(points) / points + rng.uniform(-0.35, 0.35, points) / points
+                   + rng.uniform(), 1.0)
+        extra = np.mod((edges[:, None] + np.linspace(-1.2, 1.2, edge_points) / length).ravel(), 1)
+        if mindist > 0 and extra.size:
+            apart = np.abs((extra[:, None] - s[None] + 0.5) % 1.0 - 0.5).min(axis=1) * length
+            extra = extra[apart > mindist]
+        s = np.sort(np.mod(np.concatenate([s, extra]), 1.0))
+        xy = resample(poly, s)
+        step = 1e-5
+        t = resample(poly, s + step) - resample(poly, s - step)
+        n2 = np.c_[t[:, 1], -t[:, 0]] / np.linalg.norm(t, axis=1)[:, None]  # outward, CCW
+        # arc distance (mm) from each edge's extreme; the side between them by its order
+        dist = np.abs((s[:, None] - edges[None] + 0.5) % 1.0 - 0.5) * length
+        lo, hi = np.sort(edges)
+        part = np.where(dist[:, 0] <= 1.2, 0, np.where(dist[:, 1] <= 1.2, 2,
+                        np.where((s > lo) & (s < hi), 1, 3)))
+        xy = xy + noise * rng.standard_normal(len(s))[:, None] * n2
+        bad = band is not None and band[0] <= i <= band[1]
+        keep = defect_keep(xy, z, defect) if bad else np.ones(len(s), bool)
+        p = np.c_[xy, np.full(len(s), z)][keep]
+        out.append((p, np.c_[n2, np.zeros(len(s))][keep], part[keep],
+                    "defective" if bad else "intact"))
+    return out
+
+
+def foreign_cases(rng, noise):
+    """(label, sections) of the foreign blades' configurations."""
+    yield "foreign/intact, 11 sections", foreign_sections(rng, noise)
+    for defect in ("pressure", "suction", "le"):
+        yield (f"foreign/{defect} defect, sections 5-8",
+               foreign_sections(rng, noise, band=(4, 7), defect=defect))
+    yield ("foreign/21 sections, pressure defect 9-14",
+           foreign_sections(rng, noise, sections=21, band=(8, 13)))
+    yield "foreign/7 sections, intact", foreign_sections(rng, noise, sections=7)
+    yield ("foreign/no edge points, 11 sections",
+           foreign_sections(rng, noise, edge_points=0))
 
 
 def jittered(blade, heights, counts, noise, rng, jitter):
@@ -75,6 +144,9 @@ def cases(rng, noise, presets=PRESETS):
     """(label, sections) of the 8 configurations of each preset (module notes of outliers.py)."""
     from bladerepair.cli.demo import demo_case
 
+    if "foreign" in presets:
+        yield from foreign_cases(rng, noise)
+    presets = [p for p in presets if p != "foreign"]
     for name in presets:
         blade, n_sections, defect = demo_case(name)
         mm = measure(blade, blade.heights(n_sections), points_per_part="density", defect=defect,
@@ -112,12 +184,13 @@ def as_measurement(secs):
                        rows=tuple(rows))
 
 
-def categories(p, part):
-    """Where each point sits (file order): gap end, edge/side join, edge or side."""
+def categories(p, part, status="defective"):
+    """Where each point sits (file order): gap end, edge/side join, edge or side. An intact
+    section has no gap ends (an evenly stepped sharp nose reads as a gap to ``find_gaps``)."""
     change = part != np.roll(part, 1)
     join = change | np.roll(change, -1) | np.roll(change, 1)
     gap_end = np.zeros(len(p), bool)
-    for i, j in find_gaps(p[:, :2]):
+    for i, j in find_gaps(p[:, :2]) if status != "intact" else ():
         gap_end[[i, j]] = True
     edge = (part == 0) | (part == 2)
     return np.where(gap_end, "gap end",
@@ -147,8 +220,8 @@ class Tally:
         start = np.cumsum([0] + [len(p) for p, *_ in secs])
         for u in report.unchecked:
             blind[u.section_id - 1] = {r - 2 - start[u.section_id - 1] for r in u.rows}
-        for s, ((p, _, part, _), idx) in enumerate(zip(secs, truth, strict=True)):
-            cat = categories(p, part)
+        for s, ((p, _, part, status), idx) in enumerate(zip(secs, truth, strict=True)):
+            cat = categories(p, part, status)
             where = "in-section only" if s in alone else "cross-checked"
             for i in idx:
                 hit = i in got[s]
@@ -211,7 +284,7 @@ def _plant(secs, picks, rng):
 def _sparse_picks(secs, rng):
     """SPARSE_OUTLIERS points of random sections, at least 4 points apart within a section; each
     in a category drawn uniformly from those the blade has (gap ends are rare otherwise)."""
-    cats = [categories(p, part) for p, _, part, _ in secs]
+    cats = [categories(p, part, status) for p, _, part, status in secs]
     present = [c for c in CATEGORIES if any((x == c).any() for x in cats)]
     picks = [[] for _ in secs]
     while sum(map(len, picks)) < SPARSE_OUTLIERS:
@@ -231,7 +304,7 @@ def _timed(measurement, clock):
     return report
 
 
-def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
+def run(noise, seed=11, verbose=False, presets=PRESETS, draws=SPARSE_DRAWS) -> dict:
     rng = np.random.default_rng(seed)
     clean_fp, clean_n, clean_where = 0, 0, defaultdict(int)
     clean_unchecked = 0
@@ -245,13 +318,13 @@ def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
         clean_fp += len(report.outliers)
         clean_unchecked += report.n_unchecked
         for o in report.outliers:
-            p, _, part, _ = secs[o.section_id - 1]
-            clean_where[str(categories(p, part)[o.index])] += 1
+            p, _, part, status = secs[o.section_id - 1]
+            clean_where[str(categories(p, part, status)[o.index])] += 1
         for offset in (0, 3, 6):
             picks = [np.arange(offset, len(p), 9) for p, *_ in secs]
             planted = _plant(secs, picks, rng)
             harsh.add(name, secs, picks, _timed(as_measurement(planted), clock))
-        for _ in range(SPARSE_DRAWS):
+        for _ in range(draws):
             picks = _sparse_picks(secs, rng)
             planted = _plant(secs, picks, rng)
             sparse.add(name, secs, picks, _timed(as_measurement(planted), clock))
@@ -263,13 +336,18 @@ def run(noise, seed=11, verbose=False, presets=PRESETS) -> dict:
           f"found); {np.mean(clock) * 1e3:.0f} ms CPU per blade (6-12 sections)")
     print("   harsh (every 9th point of every section):")
     print("\n".join(harsh.lines(verbose)))
-    print(f"   sparse ({SPARSE_OUTLIERS} per blade, {SPARSE_DRAWS} draws per blade):")
+    print(f"   sparse ({SPARSE_OUTLIERS} per blade, {draws} draws per blade):")
     print("\n".join(sparse.lines(verbose)))
-    return {"noise": noise, "seed": seed, "presets": list(presets),
+    return {"noise": noise, "seed": seed, "presets": list(presets), "sparse_draws": draws,
             "clean": {"points": clean_n, "flagged": clean_fp, "where": dict(clean_where),
                       "unchecked": clean_unchecked},
             "cpu_per_blade_s": float(np.mean(clock)), "harsh": harsh.to_dict(),
             "sparse": sparse.to_dict()}
+
+
+def _foreign_run(noise, verbose):
+    print(f"foreign blades (bench_foreign's geometry; {FOREIGN_DRAWS} sparse draws a blade):")
+    return run(noise, seed=5, verbose=verbose, presets=("foreign",), draws=FOREIGN_DRAWS)
 
 
 def time_40(name="compressor", repeat=5):
@@ -304,6 +382,7 @@ def main(argv=None) -> int:
     presets = ("compressor",) if args.quick else PRESETS
     doc = {"units": "mm, s", "outlier": OUTLIER, "quick": args.quick, "code_start": code_state(),
            "runs": [run(n, verbose=args.v, presets=presets) for n in noises],
+           "foreign": [] if args.quick else [_foreign_run(n, args.v) for n in noises],
            "time_40": time_40()}
     out = here / "results" / ("quick" if args.quick else "")
     out.mkdir(parents=True, exist_ok=True)

@@ -534,3 +534,22 @@ def test_a_naca_nose_probed_with_a_point_or_two_is_not_an_outlier():
         report = find_outliers(_naca_evenly_stepped(seed=seed))
         assert report.outliers == (), [(o.section_id, o.row) for o in report.outliers]
         assert report.n_unchecked > 0
+
+
+def test_a_band_without_its_leading_edge_nose_bends_no_neighbour_prediction():
+    """Sections 5-8 of 11 lost their leading-edge nose (a defect 1.5 times the arc): their curves
+    bridge the gap, so their nose-to-nose correspondence is off everywhere; they no longer predict
+    other sections (the code before flagged a clean point of section 9, 79-85 µm off, in each of
+    these 3 draws). A side outlier inside the band is still found, from the sections around it."""
+    blade = preset("fan")
+    heights = blade.heights(11)
+    width = 1.5 * blade.section(heights[5]).part_length("leading_edge")
+    defect = Defect("leading_edge", 0.5, width, sections=(5, 8))
+    for seed in range(3):
+        sim = measure(blade, heights, points_per_part="density", defect=defect, noise=NOISE,
+                      rng=seed)
+        report = find_outliers(_as_measurement(sim))
+        assert report.outliers == (), [(o.section_id, o.row) for o in report.outliers]
+        side = _mid(sim, 6, 3)                               # the middle of the pressure side
+        planted = find_outliers(_as_measurement(sim, _plant(sim, {side: OUTLIER})))
+        assert planted.rows == (side + 2,)

@@ -94,6 +94,15 @@ predictor is good, hence the regular windows and the allowances.
    two draws of one with sections 21 and 26 mm apart; with it 0, 0, 1 and 0, 0. It costs
    the presets' bench 3 / 2 / 3 of 55 joins and 0 / 3 / 0 of 30 gap ends (sparse case, 1 / 2 /
    5 µm): it raises the threshold where the correspondence of the joins moves with height.
+   A section whose nose lies in its gap (a leading-edge band) has for a nose the extreme of the
+   curve bridging the gap, so its correspondence is off everywhere, not only in the gap: it
+   predicts no other section (all its samples count as in a gap; its own points are tested from
+   the sections around the band, step 6). Measured: the fan with its leading edge lost on
+   sections 5-8 of 11 (3 draws, 2 µm): a clean point of section 9 flagged 79-85 µm off, now none;
+   on the foreign blades of ``bench/bench_foreign.py`` with a leading-edge band (3 seeds at 1, 2
+   and 5 µm, and 1120 points a section) 5 false alarms of 10 runs, now 0; on
+   ``bench/bench_outliers.py``'s foreign blades clean points flagged 60 / 61 / 46 -> 43 / 43 / 28
+   (sparse case) and gap-end outliers found 38 -> 45 (1 µm); the presets' counts unchanged.
 6. **Sections that cover the place.** In a band of defective sections the adjacent sections
    have their gaps at nearly the same place, so the points at a section's gap ends have the
    prediction's nearest sample in an adjacent section's gap (untested) or in the step next to it
@@ -157,6 +166,21 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
     gap end                6 /  6 /  6 %        97 / 87 / 40 %
     at checked points     93 / 92 / 81 %        96 / 96 / 83 %
     at unchecked points    4 /  4 /  7 %         3 /  3 / 10 %
+
+The same on blades no threshold was tuned on (``foreign`` in the bench: the NACA-nosed blades of
+``bench/bench_foreign.py``, sections 10 mm apart +-30 %, 140 jittered points a section and 9
+round each edge; 7 blades: intact with 11 and 7 sections, a pressure, suction or leading-edge
+band on sections 5-8, 21 sections, no extra edge points; 18 sparse draws each)::
+
+                          harsh                 sparse
+    side                  99 / 98 / 90 %       100 / 100 / 97 %
+    edge                  56 / 56 / 50 %        69 / 68 / 60 %
+    edge/side join        62 / 62 / 48 %        76 / 75 / 65 %
+    at checked points     95 / 94 / 87 %        94 / 94 / 88 %
+    at unchecked points    5 /  7 /  7 %         5 /  6 / 14 %
+
+and 2 / 2 / 1 of their 12 349 clean points flagged (an edge, a join), 411 / 430 / 544 unchecked
+(3-4 %; the presets' 10-15 %: their edges are probed with fewer points).
 
 Where the misses are: a blade of 6 sections has 4 without a cross-section prediction (the two
 at each end; :attr:`OutlierReport.in_section_only`). Split by that (sparse case, seed 11, 1 / 5 µm;
@@ -1218,6 +1242,10 @@ def _cross_samples(sections):
     bad = np.take_along_axis(bad_grid, lo, 1) | np.take_along_axis(bad_grid, hi, 1)
     near = np.take_along_axis(near_grid, lo, 1) | np.take_along_axis(near_grid, hi, 1)
     noses = np.stack([px[rows, ends], py[rows, ends]], axis=-1)
+    # a nose inside a gap is the curve's bridge across it, not the edge: the nose-to-nose
+    # correspondence of such a section is off everywhere, so no sample of it predicts another
+    lost = (bad_grid[rows, ends] | near_grid[rows, ends]).any(axis=1)
+    bad[lost], near[lost] = True, True
     return np.stack([sx, sy], axis=-1), bad, spread, noses, near
 
 
