@@ -14,7 +14,8 @@ the case ``bladerepair repair`` meets.
 Detection is also split by where the section lies: with a cross-section prediction (two measured
 sections on either side) or judged against its own points only (``OutlierReport.in_section_only``:
 the two sections at each end); and by whether the report lists the point as one where a gross
-outlier would not be found (``OutlierReport.unchecked``).
+outlier may not be found (``OutlierReport.unchecked``; the list of the clean blade, before any
+outlier is planted: it says what the measurement lets the test see).
 
 The same on **foreign blades** (``foreign`` in the JSON), the geometry of ``bench_foreign.py``
 that no threshold was tuned on: NACA noses (not circles), uneven heights, positions jittered,
@@ -210,15 +211,16 @@ class Tally:
         self.false = 0
         self.false_near = 0
 
-    def add(self, preset_name, secs, truth, report):
+    def add(self, preset_name, secs, truth, report, clean):
         got = defaultdict(set)
         for o in report.outliers:
             got[o.section_id - 1].add(o.index)
         alone = {sid - 1 for sid in report.in_section_only}
-        # the points the report says a gross outlier would not be found at (rows: header + 1)
+        # the points where the report of the clean blade says a gross outlier may not be found
+        # (rows: header + 1)
         blind = defaultdict(set)
         start = np.cumsum([0] + [len(p) for p, *_ in secs])
-        for u in report.unchecked:
+        for u in clean.unchecked:
             blind[u.section_id - 1] = {r - 2 - start[u.section_id - 1] for r in u.rows}
         for s, ((p, _, part, status), idx) in enumerate(zip(secs, truth, strict=True)):
             cat = categories(p, part, status)
@@ -323,16 +325,16 @@ def run(noise, seed=11, verbose=False, presets=PRESETS, draws=SPARSE_DRAWS) -> d
         for offset in (0, 3, 6):
             picks = [np.arange(offset, len(p), 9) for p, *_ in secs]
             planted = _plant(secs, picks, rng)
-            harsh.add(name, secs, picks, _timed(as_measurement(planted), clock))
+            harsh.add(name, secs, picks, _timed(as_measurement(planted), clock), report)
         for _ in range(draws):
             picks = _sparse_picks(secs, rng)
             planted = _plant(secs, picks, rng)
-            sparse.add(name, secs, picks, _timed(as_measurement(planted), clock))
+            sparse.add(name, secs, picks, _timed(as_measurement(planted), clock), report)
         if verbose:
             print(f"    {label}: harsh {sum(harsh.found.values()) - f0} / "
                   f"{sum(harsh.planted.values()) - p0}")
     print(f"noise {noise * 1e3:g} um: clean blades: {clean_fp} of {clean_n} points flagged "
-          f"{dict(clean_where)}; {clean_unchecked} unchecked (a gross outlier there would not be "
+          f"{dict(clean_where)}; {clean_unchecked} unchecked (a gross outlier there may not be "
           f"found); {np.mean(clock) * 1e3:.0f} ms CPU per blade (6-12 sections)")
     print("   harsh (every 9th point of every section):")
     print("\n".join(harsh.lines(verbose)))

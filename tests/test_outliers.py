@@ -436,6 +436,27 @@ def test_unchecked_points_are_where_the_outline_turns_or_changes_curvature():
         assert all(u["largest_threshold"] is None or u["largest_threshold"] > 0.05 for u in doc)
 
 
+def test_the_unchecked_points_are_where_an_outlier_of_one_sign_or_the_other_is_missed():
+    """The paper's density (few points a part), sections 1 (an end) and 3, every second point,
+    0.05 mm outwards and inwards: every outlier at a point the report does not list is found;
+    at the listed points most are missed (10 of 12). Before the reach counted the
+    leave-two-out variants (a neighbour left out moves the prediction by e: an outlier is found
+    only beyond the threshold + e, for the sign that e works against), half the outliers at 18
+    points it then called checked were missed."""
+    sim = _simulate("compressor")
+    blind = set(_unchecked_rows(find_outliers(_as_measurement(sim))).tolist())
+    missed = {True: 0, False: 0}
+    tested = {True: 0, False: 0}
+    for s in (1, 3):
+        for row in sim.rows(s)[::2]:
+            for size in (OUTLIER, -OUTLIER):
+                got = find_outliers(_as_measurement(sim, _plant(sim, {int(row): size})))
+                missed[int(row) in blind] += int(row) + 2 not in got.rows
+                tested[int(row) in blind] += 1
+    assert missed[False] == 0 and tested[False] >= 80
+    assert missed[True] >= tested[True] / 2 > 0
+
+
 def test_outliers_at_checked_points_are_found():
     """0.05 mm outliers, one at a time, at random points of every section of the fan (9-point
     edges) that the report does not list as unchecked: found."""

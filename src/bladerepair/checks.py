@@ -98,7 +98,7 @@ class InputChecks:
     chord : float
         Median size of the sections (mm), the unit check's measure.
     unchecked_note : str or None
-        One line on the points where a gross outlier would not be found
+        One line on the points where a gross outlier may not be found
         (:attr:`OutlierReport.unchecked`), or None. Not a warning: it is said after a
         successful run (:attr:`bladerepair.pipeline.RepairRun.notes`), so that a refusal stays
         one line.
@@ -294,7 +294,7 @@ def _id_list(ids) -> str:
 
 
 def _unchecked_note(label: str, report: OutlierReport) -> str | None:
-    """One line on the points where a gross outlier would not be found
+    """One line on the points where a gross outlier may not be found
     (:attr:`OutlierReport.unchecked`), or None if there are none."""
     if not report.unchecked:
         return None
@@ -302,12 +302,13 @@ def _unchecked_note(label: str, report: OutlierReport) -> str | None:
     upto = f"up to {largest:.3f} mm" if np.isfinite(largest) else "some not tested at all"
     return (f"{label}: outlier check: {report.n_unchecked} of {report.n_points} points (sections "
             f"{_id_list(sorted(u.section_id for u in report.unchecked))}) lie where the test "
-            f"allows more than {GROSS_OUTLIER:.3f} mm ({upto}; probe noise "
-            f"{1000 * report.noise:.1f} µm): the outline turns sharply between them or the "
-            "spacing jumps (edges, edge/side joins), so a probe hit on debris there would not be "
-            "found; summary.json lists their lines (outliers.unchecked): more points round a "
-            "sharply turning edge let the test check it; at an edge/side join, where the "
-            "curvature jumps, re-probing the listed points is the check")
+            f"may miss a {GROSS_OUTLIER:.3f} mm outlier (it needs {upto}; probe noise "
+            f"{1000 * report.noise:.1f} µm): the outline turns sharply there, the spacing jumps, "
+            "or the prediction from the neighbours moves when one of them is left out (edges, "
+            "edge/side joins), so a probe hit on debris there may not be found; summary.json "
+            "lists their lines (outliers.unchecked): more points round a sharply turning edge "
+            "let the test check it; at an edge/side join, where the curvature jumps, re-probing "
+            "the listed points is the check")
 
 
 def check_measurement(measurement, *, drop_outliers: bool = False) -> tuple:

@@ -145,11 +145,20 @@ predictor is good, hence the regular windows and the allowances.
    cases (3 presets, 8-40 sections, damaged) is (largest median ratio 0.81), and the bench's
    counts below are unchanged.
 
-9. **What it cannot see.** Each point's threshold (the smaller of the two stages' where both
-   test it) is the smallest deviation that flags it; where it exceeds :data:`GROSS_OUTLIER` the
-   point is listed (:class:`Unchecked`, :attr:`OutlierReport.unchecked`) and the command says
-   how many there are, so that a miss there is not silent. Measured below: the planted outliers
-   at the listed points are the misses.
+9. **What it cannot see.** An outlier D at a point moves that point only, not its predictions
+   (they come from its neighbours): its deviation from each, ``c`` now, becomes ``c + D``. So
+   each stage flags it, for D of the worse sign, only beyond its *reach*: the in-section stage
+   ``threshold + max |c_v|`` over the base prediction and the leave-two-out variants, all of which
+   must put it beyond (:func:`_reach`), the cross-section stage ``threshold + |c|``. Where the
+   smaller reach exceeds :data:`GROSS_OUTLIER` the point is listed (:class:`Unchecked`,
+   :attr:`OutlierReport.unchecked`; a flagged point is reported instead) and the command says how
+   many there are, so that a miss there is not silent. Measured below (the split by the clean
+   blade's list): the planted outliers at the listed points are the misses. The threshold alone
+   (before session 9) left out the points where leaving one neighbour out moves the prediction
+   (joins, edges probed with few points): at the 18 / 38 / 11 such points of the paper's density
+   (``tests/test_outliers.py``'s 5-section compressor / turbine / fan) half the outliers planted
+   there, those of the sign that the move works against, were missed; the split at checked points
+   was then 96 / 96 / 83 % (sparse case), now 99 / 99.5 / 98 %.
 
 Measured on the detector (:data:`MEASURED`, ``bench/bench_outliers.py``; all three presets, 6 or
 12 sections, 8 configurations each: the demo's 12 sections at l / l0 = 3.5, the paper's density
@@ -164,8 +173,8 @@ sections (category drawn uniformly), 6 draws per blade. Found, 1 / 2 / 5 µm noi
     edge                  70 / 69 / 60 %        76 / 76 / 65 %
     edge/side join        36 / 33 / 13 %        52 / 53 / 30 %
     gap end                6 /  6 /  6 %        97 / 87 / 40 %
-    at checked points     93 / 92 / 81 %        96 / 96 / 83 %
-    at unchecked points    4 /  4 /  7 %         3 /  3 / 10 %
+    at checked points     92 / 92 / 83 %        99 / 99.5 / 98 %
+    at unchecked points   15 / 15 / 19 %        14 / 17 / 23 %
 
 The same on blades no threshold was tuned on (``foreign`` in the bench: the NACA-nosed blades of
 ``bench/bench_foreign.py``, sections 10 mm apart +-30 %, 140 jittered points a section and 9
@@ -176,11 +185,13 @@ band on sections 5-8, 21 sections, no extra edge points; 18 sparse draws each)::
     side                  99 / 98 / 90 %       100 / 100 / 97 %
     edge                  56 / 56 / 50 %        69 / 68 / 60 %
     edge/side join        62 / 62 / 48 %        76 / 75 / 65 %
-    at checked points     95 / 94 / 87 %        94 / 94 / 88 %
-    at unchecked points    5 /  7 /  7 %         5 /  6 / 14 %
+    at checked points     95 / 95 / 91 %        97 / 97 / 97 %
+    at unchecked points   23 / 25 / 32 %        20 / 20 / 31 %
 
-and 2 / 2 / 1 of their 12 349 clean points flagged (an edge, a join), 411 / 430 / 544 unchecked
-(3-4 %; the presets' 10-15 %: their edges are probed with fewer points).
+and 2 / 2 / 1 of their 12 349 clean points flagged (an edge, a join), 586 / 655 / 1720 listed
+as unchecked (5 / 5 / 14 %; the presets' 1989 / 2074 / 3831 of 13 183, 15 / 16 / 29 %: their
+edges are probed with fewer points). (The harsh case's split is the clean blade's list too: there
+the other outliers around a point move its predictions as well.)
 
 Where the misses are: a blade of 6 sections has 4 without a cross-section prediction (the two
 at each end; :attr:`OutlierReport.in_section_only`). Split by that (sparse case, seed 11, 1 / 5 µm;
@@ -680,7 +691,7 @@ class SectionDeviations:
                                   self.allowance]) + self.irregular
 
 
-def _predictions(sections, absolute: float, wide: bool = False):
+def _predictions(sections, absolute: float, wide: bool = False, every: bool = False):
     """The base prediction of every ordered point of every section and the leave-two-out variants
     of those that need them, each in one batch.
 
@@ -692,7 +703,7 @@ def _predictions(sections, absolute: float, wide: bool = False):
     is. Returns the base and the variants (none if no point needs them), each a dict of (N,)
     arrays over the sections' points one after the other (a point without the variant: not
     ``ok``); each records which neighbour it leaves out (``dropped``, an index into those N
-    points, -1 if none).
+    points, -1 if none). ``every``: the variants of every point (for :func:`_reach`).
     """
     sizes = np.array([len(o) for o, _, _ in sections], dtype=np.int64)
     n = int(sizes.sum())
@@ -706,8 +717,8 @@ def _predictions(sections, absolute: float, wide: bool = False):
                                         for k in range(4))
     base = _best_window(q, start, size, tested, before, after, n_before, n_after, wide=wide)
     base["dropped"] = np.full(n, -1)
-    rows = np.flatnonzero(base["ok"]
-                          & (np.abs(base["deviation"]) > _threshold(base, 0.0, absolute)))
+    rows = np.flatnonzero(base["ok"] & (every | (np.abs(base["deviation"])
+                                                  > _threshold(base, 0.0, absolute))))
     if not rows.size:
         return [base]
     before, after, n_before, n_after, start, size, tested = (
@@ -739,6 +750,26 @@ def _threshold(v: dict, noise: float, absolute: float) -> np.ndarray:
     irregular = np.where(v["regular"], 0.0, IRREGULAR_ALLOWANCE)
     return np.maximum.reduce([absolute * v["floor"], NOISE_FACTOR * noise * v["amplification"],
                               MODEL_FACTOR * v["allowance"]]) + irregular
+
+
+def _reach(variants, noise: float, absolute: float) -> np.ndarray:
+    """(N,) float: the smallest outlier (mm, of either sign) that the in-section stage flags at
+    each point, from the variants of every point (:func:`_predictions` with ``every``); infinite
+    where the point is not tested.
+
+    An outlier D at a point moves only that point, not the predictions of it (they come from its
+    neighbours): its deviation from the base prediction and from each leave-two-out variant,
+    ``c_v`` now, becomes ``c_v + D``, and it is flagged only if every one is beyond the point's
+    threshold: for D of the worse sign, ``|D| > threshold + max |c_v|``. Where leaving one
+    neighbour out moves the prediction (a join, an edge probed with few points), that is more
+    than the threshold alone. (At a point that holds an outlier, ``c_v`` holds it too: the
+    reach describes the clean points.)"""
+    base = variants[0]
+    threshold = _threshold(base, noise, absolute)
+    worst = np.abs(base["deviation"])
+    for v in variants[1:]:
+        worst = np.where(v["ok"], np.maximum(worst, np.abs(v["deviation"])), worst)
+    return np.where(base["ok"], threshold + worst, np.inf)
 
 
 def _deviations(variants, noise: float, absolute: float) -> SectionDeviations:
@@ -891,17 +922,20 @@ class Mismatch:
 
 @dataclass(frozen=True, slots=True)
 class Unchecked:
-    """The points of one section where a gross outlier would not be found.
+    """The points of one section where a gross outlier may not be found.
 
-    At each point the test allows a deviation (its threshold; the smaller of the in-section and
-    the cross-section stage's where both test it); where that exceeds :data:`GROSS_OUTLIER`, an
-    outlier of that size there is not told from the shape by the points around it: the outline
-    turns sharply between them (an edge probed with few points), the spacing jumps (an
-    edge/side join, a window that has to extrapolate) or the noise is large. Measured on the
-    bench's blades (``bench/bench_outliers.py``, sparse case, 1 / 2 / 5 µm): of the planted
-    0.05 mm outliers at such points 3 / 3 / 16 of 108 / 108 / 156 were found, at the other points
-    414 / 413 / 319 of 432 / 432 / 384 (95.8 / 95.6 / 83.1 %); the clean blades have 1392 / 1403 /
-    1933 such points of 13 183, almost all at edges and edge/side joins.
+    Each point has a reach: the smallest outlier, of the worse sign, that a stage flags there (the
+    smaller of the in-section and the cross-section stage's where both test it; module notes,
+    step 9). Where that exceeds :data:`GROSS_OUTLIER`, an outlier of that size there is not told
+    from the shape by the points around it: the outline turns sharply between them (an edge
+    probed with few points), the spacing jumps (an edge/side join, a window that has to
+    extrapolate), leaving one neighbour out moves the prediction, or the noise is large.
+    Measured on the bench's blades (``bench/bench_outliers.py``, sparse case, 1 / 2 / 5 µm, the
+    list of the clean blade): of the planted 0.05 mm outliers at the listed points 19 / 25 / 59
+    of 139 / 147 / 259 were found, at the other points 398 / 391 / 276 of 401 / 393 / 281
+    (99.3 / 99.5 / 98.2 %); the clean blades have 1989 / 2074 / 3831 such points of 13 183,
+    mostly at edges and edge/side joins (at 1 µm 26 % of the edge points, 53 % of the joins,
+    3 % of the side points; at 5 µm 41, 82 and 14 %).
 
     Attributes
     ----------
@@ -909,7 +943,7 @@ class Unchecked:
     rows : tuple of int
         The points' lines in the measurement file, ascending.
     largest : float
-        The largest threshold among them (mm); infinite if a point is not tested at all (fewer
+        The largest reach among them (mm); infinite if a point is not tested at all (fewer
         than 5 points between two gaps).
     """
 
@@ -947,7 +981,7 @@ class OutlierReport:
     mismatched : tuple of Mismatch
         Sections unlike their neighbours as a whole (step 8).
     unchecked : tuple of Unchecked
-        Per section, the points where a :data:`GROSS_OUTLIER` would not be found.
+        Per section, the points where a :data:`GROSS_OUTLIER` may not be found.
     """
 
     outliers: tuple
@@ -966,7 +1000,7 @@ class OutlierReport:
 
     @property
     def n_unchecked(self) -> int:
-        """Points where a :data:`GROSS_OUTLIER` would not be found."""
+        """Points where a :data:`GROSS_OUTLIER` may not be found."""
         return sum(len(u.rows) for u in self.unchecked)
 
     def to_dict(self) -> dict:
@@ -1711,13 +1745,20 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     bounds = _bounds(sizes)
     start = np.repeat([a for a, _ in bounds], sizes)
     size = np.repeat(sizes, sizes)
-    variants = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared], absolute)
+    # every point's variants (for the reach); the test uses those of the points beyond their
+    # threshold at zero noise only (:func:`_predictions`)
+    every = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared], absolute,
+                         every=True)
+    beyond = every[0]["ok"] & (np.abs(every[0]["deviation"])
+                               > _threshold(every[0], 0.0, absolute))
+    variants = every[:1] + [{**v, "ok": v["ok"] & beyond} for v in every[1:]]
     if noise is None:
         sigma = _noise_estimate(_deviations(variants, 0.0, absolute), start, size)
     else:
         sigma = float(noise)
     d = _deviations(variants, sigma, absolute)
     threshold = d.threshold(sigma)
+    reach = _reach(every, sigma, absolute)
     flags = _flags([(ordered, gaps) for _, _, ordered, gaps in prepared], d, threshold, start,
                    size, sigma, absolute)
     turns = [_turns(ordered) for _, _, ordered, _ in prepared]
@@ -1748,21 +1789,21 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
                                                                      extras, strict=True)):
         deviation, limit = d.deviation[a:b], threshold[a:b]
         # the smallest deviation either stage would flag at each point (infinite: not tested)
-        smallest = np.where(d.testable[a:b], limit, np.inf)
+        smallest = reach[a:b]
         if c is not None and k not in unreliable:
-            smallest = np.minimum(smallest, c[1])
+            smallest = np.minimum(smallest, c[1] + np.abs(c[0]))
         # the shape puts these points this far off: an outlier there is not told from it
         smallest = np.where(shape[k], np.maximum(smallest, np.abs(deviation)), smallest)
-        blind = (smallest > GROSS_OUTLIER) | shape[k]
+        if extra is not None and k not in unreliable:
+            deviation = np.where(flag, deviation, c[0])
+            limit = np.where(flag, limit, c[1])
+            flag = flag | (extra & ~shape[k])
+        blind = ((smallest > GROSS_OUTLIER) | shape[k]) & ~flag   # (a flagged point is reported)
         if blind.any():
             unchecked.append(Unchecked(
                 section_id=int(measurement.section_ids[s]),
                 rows=tuple(sorted(int(r) for r in measurement.rows[s][order[blind]])),
                 largest=float(smallest[blind].max())))
-        if extra is not None and k not in unreliable:
-            deviation = np.where(flag, deviation, c[0])
-            limit = np.where(flag, limit, c[1])
-            flag = flag | (extra & ~shape[k])
         for i in np.flatnonzero(flag):
             index = int(order[i])
             outliers.append(Outlier(
