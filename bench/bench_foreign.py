@@ -17,8 +17,9 @@ whole-surface max / RMS and each repaired section's ``gap_max`` (µm), and each 
 CPU seconds. Cases: pressure / suction / LE defect x 1, 2, 5 µm noise x seeds 1-3 (11 sections,
 band 5-8, no near-coincident extra points), plus 7 and 21 sections, the blunt TE (outside the
 method: recorded as it comes), near-coincident points, a band at the tip (sections 9-11) and at
-the root (1-3), a dense scan (1120 points a section, 2 µm) and 140 points with no extra edge
-points (an evenly stepping CMM program). Writes ``bench/results/foreign.json``
+the root (1-3), a dense scan (1120 points a section, 2 µm), 140 points with no extra edge
+points (an evenly stepping CMM program) and a thin trailing edge (radius 0.5 % of the chord,
+0.2-0.28 mm: 2-3 of the 9 edge points round it; seeds 1-2). Writes ``bench/results/foreign.json``
 (``--quick``: the 3 defects at 2 µm, seed 1, into ``bench/results/quick/``), prints a table.
 Run: ``.venv/bin/python bench/bench_foreign.py [--quick]``.
 """
@@ -45,6 +46,7 @@ from bench_sweeps import RESULTS, code_state, write_results  # noqa: E402
 
 SPAN = 100.0          # mm
 TE_RADIUS = 0.012     # of chord, the round TE
+THIN_TE_RADIUS = 0.005  # of chord, ``te="thin"``: 0.2-0.28 mm, 2-3 of the 9 edge points round it
 DEFECTS = ("pressure", "suction", "le")
 
 # --- the blade --------------------------------------------------------------------------------
@@ -68,8 +70,9 @@ def profile(z: float, te: str = "round", n: int = 4000) -> np.ndarray:
     ----------
     z : float
         Height (mm).
-    te : {"round", "blunt"}
-        Trailing edge: a semicircle of :data:`TE_RADIUS`, or the NACA open (flat) TE.
+    te : {"round", "thin", "blunt"}
+        Trailing edge: a semicircle of :data:`TE_RADIUS` (``"thin"``: :data:`THIN_TE_RADIUS`),
+        or the NACA open (flat) TE.
     n : int
         Chord stations (cosine spacing, dense at both edges).
     """
@@ -83,8 +86,8 @@ def profile(z: float, te: str = "round", n: int = 4000) -> np.ndarray:
     slope = -(x - 0.5) / np.sqrt(R**2 - (x - 0.5) ** 2)
     nrm = np.column_stack([-slope, np.ones_like(x)]) / np.sqrt(1 + slope**2)[:, None]
     cam = np.column_stack([x, yc])
-    if te == "round":
-        cut = np.flatnonzero(yt >= TE_RADIUS)[-1]
+    if te in ("round", "thin"):
+        cut = np.flatnonzero(yt >= (TE_RADIUS if te == "round" else THIN_TE_RADIUS))[-1]
         up = cam[: cut + 1] + yt[: cut + 1, None] * nrm[: cut + 1]
         lo = cam[: cut + 1] - yt[: cut + 1, None] * nrm[: cut + 1]
         # semicircle round the camber point `cut`, radius yt[cut], from the upper to the lower side
@@ -218,7 +221,8 @@ def cases(quick: bool) -> list[Case]:
         Case(d, 0.002, s, band=(8, 10), tag="tip band") for d in DEFECTS for s in (1, 2)] + [
         Case(d, 0.002, 1, band=(0, 2), tag="root band") for d in DEFECTS] + [
         Case(d, 0.002, 1, points=1120, tag="1120 points") for d in DEFECTS] + [
-        Case(d, 0.002, 1, edge_points=0, tag="no edge points") for d in DEFECTS]
+        Case(d, 0.002, 1, edge_points=0, tag="no edge points") for d in DEFECTS] + [
+        Case(d, 0.002, s, te="thin", tag="thin TE") for d in DEFECTS for s in (1, 2)]
 
 
 def cli() -> list[str]:

@@ -937,11 +937,55 @@ def test_defect_gaps_leave_out_the_gaps_every_section_has(t):
         assert len(defect) == 1
         assert defect_gaps(pts, camber, [below, above]) == defect
         assert defect_gaps(pts, camber, []) == gaps  # no intact neighbour: all are kept
-    # a neighbour without gaps (its trailing edge sampled otherwise): every gap is kept
-    phi = np.linspace(0, 2 * np.pi, 60, endpoint=False)
-    ring = np.c_[25 * np.cos(phi), 2 * np.sin(phi)]
+    # a neighbour without gaps, its edge probed finely (a dense ring): every gap is kept; one
+    # probed round its edge with steps as long as the face (60 points, 0.25 mm at its tip): the
+    # face is the sampling of an edge there, only the defect's gap stays
     pts, camber = _blunt_tail(t, cut=(15.0, 25.0))
-    assert defect_gaps(pts, camber, [below, (ring, 25 * phi)]) == find_gaps(pts)
+    defect = [g for g in find_gaps(pts) if np.linalg.norm(pts[g[1]] - pts[g[0]]) > 2.0]
+    for n, kept in ((2000, find_gaps(pts)), (60, defect)):
+        phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        ring = np.c_[25 * np.cos(phi), 2 * np.sin(phi)]
+        assert defect_gaps(pts, camber, [below, (ring, 25 * phi)]) == kept
+
+
+def _sharp_tips(tip_step: float, tip_phase: float, cut=None):
+    """An ellipse 50 x 3 mm (tip radius 0.09 mm), points every 0.6 mm along it and more over the
+    1.2 mm of arc either side of each tip, every ``tip_step`` mm starting ``tip_phase`` of a step
+    off the tip (0.5: two points straddle it, and the nose rule of find_gaps fires there);
+    ``cut``: (x0, x1) mm of the lower side left out. Ordered points and camber coordinates."""
+    th = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
+    ring = np.c_[25.0 * np.cos(th), 1.5 * np.sin(th)]
+    cum = np.r_[0, np.cumsum(np.linalg.norm(np.diff(np.r_[ring, ring[:1]], axis=0), axis=1))]
+    tips = np.r_[0.0, cum[-1] / 2]
+    k = round(1.2 / tip_step)
+    s = np.r_[0.18 + 0.6 * np.arange(int(cum[-1] / 0.6)),
+              (tips[:, None] + (np.arange(-k, k + 1) + tip_phase) * tip_step).ravel()]
+    s = np.sort(np.mod(s, cum[-1]))
+    s = s[np.r_[True, np.diff(s) > 0.05]]
+    p = np.c_[np.interp(s, cum, np.r_[ring[:, 0], ring[0, 0]]),
+              np.interp(s, cum, np.r_[ring[:, 1], ring[0, 1]])]
+    if cut is not None:
+        p = p[~((p[:, 1] < 0) & (p[:, 0] > cut[0]) & (p[:, 0] < cut[1]))]
+    order, _, camber = section_module._order(p)
+    return p[order], camber
+
+
+def test_defect_gaps_leave_out_a_sharp_edge_probed_as_coarsely_on_the_neighbours():
+    """Edges probed coarsely (a tip radius of 0.09 mm, 0.3 mm between the edge points):
+    where two points straddle a tip, the nose rule takes the step for a missing nose; the
+    neighbours' edges, probed at another phase, have no gap but steps as long round them. Only the
+    defect's gap is the defect's (a thin trailing edge so probed refused 14 of 24 foreign blades
+    with a side defect: its edge cut, no edge circle to register by). Neighbours probed finely
+    there keep the gaps: a missing nose is not told from it."""
+    pts, camber = _sharp_tips(0.3, 0.5, cut=(5.0, 12.0))
+    gaps = find_gaps(pts)
+    defect = [g for g in gaps if np.linalg.norm(pts[g[1]] - pts[g[0]]) > 2.0]
+    assert len(gaps) == 3 and len(defect) == 1                 # the two tips and the defect
+    coarse = [_sharp_tips(0.3, phase) for phase in (0.0, 0.2)]
+    assert not any(find_gaps(p) for p, _ in coarse)
+    assert defect_gaps(pts, camber, coarse) == defect
+    fine = [_sharp_tips(0.06, phase) for phase in (0.0, 0.2)]
+    assert defect_gaps(pts, camber, fine) == gaps
 
 
 def test_nearest_intact():

@@ -717,8 +717,7 @@ def _predictions(sections, absolute: float, wide: bool = False, every: bool = Fa
                                         for k in range(4))
     base = _best_window(q, start, size, tested, before, after, n_before, n_after, wide=wide)
     base["dropped"] = np.full(n, -1)
-    rows = np.flatnonzero(base["ok"] & (every | (np.abs(base["deviation"])
-                                                  > _threshold(base, 0.0, absolute))))
+    rows = np.flatnonzero(base["ok"] & (every | _beyond(base, absolute)))
     if not rows.size:
         return [base]
     before, after, n_before, n_after, start, size, tested = (
@@ -744,6 +743,12 @@ def _predictions(sections, absolute: float, wide: bool = False, every: bool = Fa
             part[key][rows] = value[v * len(rows):(v + 1) * len(rows)]
         variants.append(part)
     return variants
+
+
+def _beyond(base: dict, absolute: float) -> np.ndarray:
+    """(N,) bool: the points beyond their threshold at zero noise, the only ones whose
+    leave-two-out variants the test needs (:func:`_predictions`)."""
+    return np.abs(base["deviation"]) > _threshold(base, 0.0, absolute)
 
 
 def _threshold(v: dict, noise: float, absolute: float) -> np.ndarray:
@@ -1749,8 +1754,7 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     # threshold at zero noise only (:func:`_predictions`)
     every = _predictions([(ordered, gaps, None) for _, _, ordered, gaps in prepared], absolute,
                          every=True)
-    beyond = every[0]["ok"] & (np.abs(every[0]["deviation"])
-                               > _threshold(every[0], 0.0, absolute))
+    beyond = _beyond(every[0], absolute)
     variants = every[:1] + [{**v, "ok": v["ok"] & beyond} for v in every[1:]]
     if noise is None:
         sigma = _noise_estimate(_deviations(variants, 0.0, absolute), start, size)
@@ -1788,7 +1792,8 @@ def find_outliers(measurement, *, absolute: float = ABSOLUTE_THRESHOLD,
     for k, ((s, order, *_), (a, b), flag, c, extra) in enumerate(zip(prepared, bounds, flags, cross,
                                                                      extras, strict=True)):
         deviation, limit = d.deviation[a:b], threshold[a:b]
-        # the smallest deviation either stage would flag at each point (infinite: not tested)
+        # the reach: the smallest outlier, of the worse sign, either stage flags at each point
+        # (infinite: not tested)
         smallest = reach[a:b]
         if c is not None and k not in unreliable:
             smallest = np.minimum(smallest, c[1] + np.abs(c[0]))

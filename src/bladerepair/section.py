@@ -1098,6 +1098,14 @@ def find_gaps(ordered_points, *, factor: float = GAP_FACTOR) -> list[tuple[int, 
 SAMPLED_GAP_RATIO = 0.5
 #: ... its middle within this fraction of the camber line's length of the gap's middle.
 SAMPLED_GAP_PLACE = 0.03
+#: A gap that only the nose rule of :func:`find_gaps` finds (a step under ``GAP_FACTOR`` local
+#: spacings that turns the outline by more than 120 degrees) is the sampling of an edge probed
+#: with a few points when each neighbour has a step at least 1 / this as long ...
+SAMPLED_NOSE_RATIO = 1.5
+#: ... within this fraction of the camber line's length of its place, turning the outline by
+#: more than this (rad) at its two ends: on the edge arc, not the side (see :func:`defect_gaps`).
+SAMPLED_NOSE_PLACE = 0.01
+SAMPLED_NOSE_ARC = np.radians(30.0)
 
 
 def nearest_intact(defective, s: int) -> list[int]:
@@ -1145,31 +1153,67 @@ def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
     (by the coordinates normalised to each section's range) and at least
     :data:`SAMPLED_GAP_RATIO` as long: a defect's gap is many spacings long, the neighbours' the
     sampling of the same corner.
+
+    The nose rule also fires where two points straddle the tip of an edge probed with a few
+    points (a thin round trailing edge, 0.2-0.3 mm in radius, with points 0.3 mm apart round
+    it): whether it does depends on where the points fall, so the neighbours, probed at other
+    places, mostly have no gap there. Such a gap (no longer than ``GAP_FACTOR`` local spacings)
+    is also not the defect's when each neighbour has a step round the same edge (turning its
+    outline by more than :data:`SAMPLED_NOSE_ARC`, within :data:`SAMPLED_NOSE_PLACE`) at least
+    1 / :data:`SAMPLED_NOSE_RATIO` as long: the edge is probed as coarsely there. Measured on
+    ``bench/bench_foreign.py``'s blades with the trailing-edge radius 0.3-0.6 % of the chord and
+    a pressure or suction defect (3 seeds each, 2 µm): 14 of 24 runs were refused (the edge cut
+    by the "gap", no edge circle to register the section by), now none (nor of 12 at 0.8 and
+    1.2 %, as before). A missing nose keeps its gap: its step is
+    long (the length rule), or longer than the neighbours' steps round their intact edge.
     """
+    ordered = np.asarray(ordered, dtype=np.float64)
     gaps = find_gaps(ordered)
     if not gaps or not neighbours:
         return gaps
 
-    def places(p, t, g):
+    def measures(p, t):
+        """Per step of a section: the camber fraction of its middle, its length, its turn, and
+        whether it is a gap (find_gaps)."""
         tn = camber_fractions(t)
-        i, j = np.array(g, dtype=np.intp).reshape(-1, 2).T
-        return 0.5 * (tn[i] + tn[j]), np.linalg.norm(p[j] - p[i], axis=1)
+        length, local, across = (x[0] for x in _gap_measures(p[None], np.array([len(p)])))
+        gap = ((length > GAP_FACTOR * local)
+               | ((length > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN)))
+        return 0.5 * (tn + np.roll(tn, -1)), length, local, across, gap
 
-    mid, step = places(np.asarray(ordered), np.asarray(camber), gaps)
-    sampled = np.ones(len(gaps), dtype=bool)
+    mid, length, local, _, _ = measures(ordered, np.asarray(camber))
+    i = np.array([a for a, _ in gaps], dtype=np.intp)
+    mid, step, short = mid[i], length[i], length[i] <= GAP_FACTOR * local[i]
+    shared = np.ones(len(gaps), dtype=bool)
+    coarse = short.copy()
     for p, t in neighbours:
-        g = find_gaps(p)
-        if not g:
-            return gaps
-        mid_k, step_k = places(np.asarray(p), np.asarray(t), g)
-        sampled &= ((np.abs(mid[:, None] - mid_k[None, :]) < SAMPLED_GAP_PLACE)
-                    & (step_k[None, :] >= SAMPLED_GAP_RATIO * step[:, None])).any(axis=1)
+        mid_k, step_k, _, across_k, gap_k = measures(np.asarray(p, dtype=np.float64),
+                                                    np.asarray(t))
+        apart = np.abs(mid[:, None] - mid_k[None, :])
+        shared &= ((apart < SAMPLED_GAP_PLACE) & gap_k
+                   & (step_k >= SAMPLED_GAP_RATIO * step[:, None])).any(axis=1)
+        # a gap found by the nose rule alone (a short step turning the outline sharply) no
+        # longer than the neighbour's steps round the same edge (steps that turn its outline):
+        # the edge is probed this coarsely there too
+        coarse &= ((apart < SAMPLED_NOSE_PLACE) & (across_k > SAMPLED_NOSE_ARC)
+                   & (SAMPLED_NOSE_RATIO * step_k >= step[:, None])).any(axis=1)
+    sampled = shared | coarse
     return [g for g, drop in zip(gaps, sampled, strict=True) if not drop]
 
 
 def _gap_mask(ordered: np.ndarray, sizes: np.ndarray, factor: float = GAP_FACTOR) -> np.ndarray:
     """(S, M) bool: the steps (i, i + 1) that :func:`find_gaps` finds in S ordered sections of
     at least 3 points padded to (S, M, 2) (False past a section's end)."""
+    step, local, across = _gap_measures(ordered, sizes)
+    pos = np.arange(ordered.shape[1])
+    gap = (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
+    return gap & (pos < sizes[:, None])
+
+
+def _gap_measures(ordered: np.ndarray, sizes: np.ndarray):
+    """(S, M) each, of the steps (i, i + 1) of S ordered sections padded to (S, M, 2): the step's
+    length, the local spacing (the larger of the medians of the steps before and after it) and
+    the outline's turn at both its ends (radians)."""
     n_sec, width = ordered.shape[:2]
     rows = np.arange(n_sec)[:, None]
     pos = np.arange(width)
@@ -1192,8 +1236,7 @@ def _gap_mask(ordered: np.ndarray, sizes: np.ndarray, factor: float = GAP_FACTOR
     turn = np.abs(np.mod(heading - heading[rows, np.mod(pos - 1, m)] + np.pi, 2 * np.pi)
                   - np.pi)  # at vertex i
     across = turn + turn[rows, np.mod(pos + 1, m)]  # at both ends of step i
-    gap = (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
-    return gap & (pos < m)
+    return step, local, across
 
 
 # --- edges: circles and conics -------------------------------------------------------------------
