@@ -328,3 +328,26 @@ def test_an_edge_extrapolated_at_the_tip_is_said_to_be_unchecked(tmp_path):
     (note,) = [m for m in result.messages if "extrapolated edge" in m]
     assert note.startswith("sections 6-7: the band reaches the tip") and "leading edge" in note
     assert all(rep.uncertainty is None for rep in result.repaired)
+
+
+@pytest.mark.parametrize("name, before", [("compressor", 0.0969), ("fan", 0.811)])
+def test_a_height_prior_far_from_the_band_is_moved_onto_its_points_and_said_so(tmp_path, name,
+                                                                             before):
+    """5 sections, 2-4 defective on the pressure side: the root and tip sections alone are intact,
+    and the trend between them misses the band (its twist and sweep are not linear over the span):
+    by 0.11-0.15 mm (compressor) and 0.85-1.24 mm (fan) RMS. Filled from it as it was, the band
+    was ``before`` mm off the design at most, with no word; moved onto the points next to the
+    gaps, 21 and 67 µm, and a warning names the band. (The turbine's trend is within 20 µm: no
+    warning, the same result.)"""
+    blade = preset(name)
+    heights = blade.heights(5)
+    width = blade.section(float(heights[2])).part_length("pressure") / 3.5
+    files = simulate_to_files(tmp_path / "measured.csv", blade=blade, n_sections=5,
+                              points_per_part="density",
+                              defect=Defect("pressure", center=0.5, width=width, sections=(2, 4)),
+                              seed=0)
+    result = repair_blade(read_measurements(files.measurement_path))
+    worst = max(np.abs(_deviation(blade, rep)).max() for rep in result.repaired)
+    assert worst < before / 4
+    (note,) = [m for m in result.messages if "height trend" in m]
+    assert note.startswith("sections 2-4: the height trend of the intact sections 1, 5 missed")

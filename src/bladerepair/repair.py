@@ -268,6 +268,14 @@ PRIOR_SECTIONS_PER_SIDE = 3
 #: measured points near the gaps; each section takes the one whose fill predicts its held-out
 #: measured points best (see :func:`_end_priors`).
 END_PRIOR_CANDIDATES = ((1, 0), (2, 1), (3, 1), (4, 2))
+#: A height prior between intact sections that misses a section's measured points by more than
+#: this (mm, RMS) is registered onto those near its gaps before it fills them, and the band gets
+#: a warning (:func:`_far_prior_message`). Measured on ``bench/bench_foreign.py``'s blades with
+#: only the root and tip sections intact, 100 mm apart (5 and 6 sections, 2 µm): the prior missed
+#: the defective sections by 0.50-0.88 mm (the sections 10-25 mm apart: 3.6-12.6 µm), the offset
+#: trend could not be fitted on half of them and their side gaps came out 0.75-1.08 mm off, with
+#: no word; registered, 12.2-18.3 µm, and the leading edge 125-259 µm where it was 444-761.
+PRIOR_MISS = 0.05
 #: Corresponding points per side (nose to nose) of the height prior.
 _PRIOR_SAMPLES = 300
 
@@ -483,6 +491,11 @@ def _loft_points(prior, points, camber, spine, gaps, height):
         if prior.registered:  # extrapolated: moved onto the measured points near the gaps
             curve = precise_register(curve, points[_near_gaps(points, gaps)]).apply_curve(curve)
         foot = bspline.project_points(curve, points)
+        if not prior.registered and np.sqrt(np.mean(foot.distance ** 2)) > PRIOR_MISS:
+            # the intact sections far apart (or the blade twisting fast): their trend misses the
+            # section; moved onto its measured points near the gaps, as an extrapolated one is
+            curve = precise_register(curve, points[_near_gaps(points, gaps)]).apply_curve(curve)
+            foot = bspline.project_points(curve, points)
         fills, miss = _prior_fill(curve, points, gaps, feet=foot.u)
         rms = float(np.sqrt(np.mean(foot.distance ** 2)))
         after = [i % len(points) + 1 for i, _ in gaps]  # each gap's fill follows its point i
@@ -631,6 +644,29 @@ def _extrapolation_message(band: list, side: list) -> str | None:
             f"beyond section {side[0].section_id}; the measured points cannot check an "
             f"extrapolated edge (on test blades {_EXTRAPOLATED_EDGE} beyond): compare the "
             "repaired edge with the design, or measure what is left of the edge")
+
+
+def _far_prior_message(band: list) -> str | None:
+    """The warning for a band between intact sections whose height prior missed its measured
+    points by more than :data:`PRIOR_MISS` (registered onto them, :func:`_loft_points`), or None.
+    The fill's hold-out check sees the measured points next to the gaps only."""
+    far = [rep for rep in band if rep.method == FILLED and rep.registration_rms is not None
+           and rep.registration_rms > PRIOR_MISS]
+    if not far:
+        return None
+    used = sorted({c for rep in far for c in rep.references})
+    miss = [rep.registration_rms for rep in far]
+    return (f"sections {_id_list([rep.section_id for rep in far])}: the height trend of the intact "
+            f"sections {_id_list(used)} missed their measured points by more than "
+            f"{PRIOR_MISS:.2f} mm ({min(miss):.2f}-{max(miss):.2f} mm RMS once moved onto those "
+            "next to the gaps): the intact sections are far from the band or the blade changes "
+            "fast between them, and the fill's check sees only the gap ends (on test blades with "
+            f"the intact sections 100 mm apart the repaired stretch was off by {_FAR_PRIOR}): compare "
+            "it with the design, or measure an intact section nearer the band")
+
+
+#: Measured: see :data:`PRIOR_MISS`.
+_FAR_PRIOR = "12-18 µm on a side and by 125-259 µm across a leading edge"
 
 
 def _density_messages(off: dict, part: str, l0: float) -> list[str]:
@@ -836,6 +872,7 @@ def repair_blade(
 
     results: dict[int, dict] = {}
     extrapolated = []  # (band, intact sections on its one side) filled from the end prior
+    bands = []
     t_reg = t_fill = 0.0
     done = 0
     i = 0
@@ -847,6 +884,7 @@ def repair_blade(
         while j + 1 < n and defective[j + 1]:
             j += 1
         band = list(range(i, j + 1))
+        bands.append(band)
         below = i - 1 if i > 0 else None
         above = j + 1 if j + 1 < n else None
         filled = {}
@@ -962,6 +1000,11 @@ def repair_blade(
         ))
     if off_density:
         messages += _density_messages(off_density, defect_part, widest[3])
+    for band in bands:
+        if band not in (b for b, _ in extrapolated):
+            note = _far_prior_message([out[b] for b in band])
+            if note is not None:
+                messages.append(note)
     for band, side in extrapolated:
         band = [b for b in band if out[b].method == FILLED]  # not those its chain repaired
         note = _extrapolation_message([out[b] for b in band], [out[c] for c in side])
