@@ -1102,9 +1102,10 @@ SAMPLED_GAP_PLACE = 0.03
 #: spacings that turns the outline by more than 120 degrees) is the sampling of an edge probed
 #: with a few points when each neighbour has a step at least 1 / this as long ...
 SAMPLED_NOSE_RATIO = 1.5
-#: ... within this fraction of the camber line's length of its place, turning the outline by
-#: more than this (rad) at its two ends: on the edge arc, not the side (see :func:`defect_gaps`).
+#: ... within this fraction of the camber line's length of its place ...
 SAMPLED_NOSE_PLACE = 0.01
+#: ... turning the outline by more than this (rad) at its two ends: on the edge arc, not the side
+#: (see :func:`defect_gaps`).
 SAMPLED_NOSE_ARC = np.radians(30.0)
 
 
@@ -1164,8 +1165,8 @@ def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
     ``bench/bench_foreign.py``'s blades with the trailing-edge radius 0.3-0.6 % of the chord and
     a pressure or suction defect (3 seeds each, 2 µm): 14 of 24 runs were refused (the edge cut
     by the "gap", no edge circle to register the section by), now none (nor of 12 at 0.8 and
-    1.2 %, as before). A missing nose keeps its gap: its step is
-    long (the length rule), or longer than the neighbours' steps round their intact edge.
+    1.2 %, as before). A missing nose keeps its gap: its step is long (the length rule), or
+    longer than the neighbours' steps round their intact edge.
     """
     ordered = np.asarray(ordered, dtype=np.float64)
     gaps = find_gaps(ordered)
@@ -1177,9 +1178,8 @@ def defect_gaps(ordered, camber, neighbours) -> list[tuple[int, int]]:
         whether it is a gap (find_gaps)."""
         tn = camber_fractions(t)
         length, local, across = (x[0] for x in _gap_measures(p[None], np.array([len(p)])))
-        gap = ((length > GAP_FACTOR * local)
-               | ((length > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN)))
-        return 0.5 * (tn + np.roll(tn, -1)), length, local, across, gap
+        return (0.5 * (tn + np.roll(tn, -1)), length, local, across,
+                _gap_rule(length, local, across, GAP_FACTOR))
 
     mid, length, local, _, _ = measures(ordered, np.asarray(camber))
     i = np.array([a for a, _ in gaps], dtype=np.intp)
@@ -1206,8 +1206,13 @@ def _gap_mask(ordered: np.ndarray, sizes: np.ndarray, factor: float = GAP_FACTOR
     at least 3 points padded to (S, M, 2) (False past a section's end)."""
     step, local, across = _gap_measures(ordered, sizes)
     pos = np.arange(ordered.shape[1])
-    gap = (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
-    return gap & (pos < sizes[:, None])
+    return _gap_rule(step, local, across, factor) & (pos < sizes[:, None])
+
+
+def _gap_rule(step, local, across, factor: float) -> np.ndarray:
+    """A step is a gap: longer than ``factor`` local spacings, or than half that while the outline
+    turns by more than 120 degrees at its two ends (a missing nose)."""
+    return (step > factor * local) | ((step > _GAP_NOSE_FACTOR * local) & (across > _GAP_NOSE_TURN))
 
 
 def _gap_measures(ordered: np.ndarray, sizes: np.ndarray):
