@@ -19,7 +19,8 @@ band 5-8, no near-coincident extra points), plus 7 and 21 sections, the blunt TE
 method: recorded as it comes), near-coincident points, a band at the tip (sections 9-11) and at
 the root (1-3), a dense scan (1120 points a section, 2 µm), 140 points with no extra edge
 points (an evenly stepping CMM program) and a thin trailing edge (radius 0.5 % of the chord,
-0.2-0.28 mm: 2-3 of the 9 edge points round it; seeds 1-2). Writes ``bench/results/foreign.json``
+0.2-0.28 mm: 2-3 of the 9 edge points round it; seeds 1-2), and 5 sections with only the root
+and the tip intact (100 mm apart). Writes ``bench/results/foreign.json``
 (``--quick``: the 3 defects at 2 µm, seed 1, into ``bench/results/quick/``), prints a table.
 Run: ``.venv/bin/python bench/bench_foreign.py [--quick]``.
 """
@@ -222,7 +223,8 @@ def cases(quick: bool) -> list[Case]:
         Case(d, 0.002, 1, band=(0, 2), tag="root band") for d in DEFECTS] + [
         Case(d, 0.002, 1, points=1120, tag="1120 points") for d in DEFECTS] + [
         Case(d, 0.002, 1, edge_points=0, tag="no edge points") for d in DEFECTS] + [
-        Case(d, 0.002, s, te="thin", tag="thin TE") for d in DEFECTS for s in (1, 2)]
+        Case(d, 0.002, s, te="thin", tag="thin TE") for d in DEFECTS for s in (1, 2)] + [
+        Case(d, 0.002, 1, sections=5, band=(1, 3), tag="5 sections") for d in DEFECTS]
 
 
 def cli() -> list[str]:
