@@ -351,3 +351,29 @@ def test_a_height_prior_far_from_the_band_is_moved_onto_its_points_and_said_so(t
     assert worst < before / 4
     (note,) = [m for m in result.messages if "height trend" in m]
     assert note.startswith("sections 2-4: the height trend of the intact sections 1, 5 missed")
+
+
+def test_a_defective_section_without_a_gap_whose_chain_fails_is_refused_with_the_reason(
+        tmp_path, monkeypatch):
+    """A section marked defective whose points show no gap goes to the register-and-deform chain
+    (no gap to fill). Where that fails (a trailing edge cut off where the blade is thinner than
+    half the point spacing, on a foreign blade: the deformation left 0.77 mm, exit 1 with a
+    message about knot spans), the run says which sections and why, exit 2."""
+    from bladerepair import repair as repair_module
+    from bladerepair.errors import FitError, InputError
+
+    blade = preset("compressor")
+    counts = {"leading_edge": 9, "suction": 21, "trailing_edge": 9, "pressure": 21}
+    files = simulate_to_files(tmp_path / "measured.csv", blade=blade, n_sections=6,
+                              points_per_part=counts,  # a defect narrower than the spacing
+                              defect=Defect("pressure", center=0.5, width=0.3, sections=(3, 3)),
+                              seed=0)
+    measurement = read_measurements(files.measurement_path)
+    assert repair_blade(measurement).sections[2].status == "repaired"  # the chain, no gap
+
+    def failing(*args, **kwargs):
+        raise FitError("smooth deformation leaves a residual of 0.772 mm")
+
+    monkeypatch.setattr(repair_module, "deform", failing)
+    with pytest.raises(InputError, match=r"sections 3: marked defective, but no gap was found"):
+        repair_blade(measurement)

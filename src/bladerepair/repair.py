@@ -31,7 +31,7 @@ from bladerepair import bspline
 from bladerepair.checks import _id_list, _local_spacing, _span, span_limit
 from bladerepair.deformation import DEFAULT_MODE, DeformMode, crowded_knots, deform, insert_knots
 from bladerepair.density import DensityBounds, point_bounds
-from bladerepair.errors import BladeRepairError, InputError, RegistrationError
+from bladerepair.errors import BladeRepairError, FitError, InputError, RegistrationError
 from bladerepair.features import _point_features, noses, section_features, sections_features
 from bladerepair.io.measurement import Measurement
 from bladerepair.registration import precise_register, register
@@ -930,6 +930,17 @@ def repair_blade(
                     chains["down"] = down[::-1]
             except RegistrationError as exc:
                 raise InputError(f"{label}: band of sections {ids[i]}-{ids[j]}: {exc}") from exc
+            except FitError as exc:
+                blind = [int(ids[b]) for b in band if not gaps[b]]
+                if not blind:
+                    raise
+                raise InputError(
+                    f"{label}: sections {_id_list(blind)}: marked defective, but no gap was found "
+                    "among their points (no step longer than 3 spacings, nor one across an edge's "
+                    "nose), and the register-and-deform repair without one failed: a defect at a "
+                    "thin edge, cut off where the blade is thinner than about half the point "
+                    "spacing, is not told from the edge itself; measure the ends of the damaged "
+                    "edge more densely, or mark the sections intact if they are") from exc
             t_reg += time.perf_counter() - t1
         for k, b in enumerate(band):
             if filled.get(b) is not None:
