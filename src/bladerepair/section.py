@@ -556,15 +556,14 @@ def _bitonic_tour(t: np.ndarray, d: np.ndarray) -> np.ndarray:
     pts = np.column_stack([t, d])
     step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     run = np.concatenate([[0.0], np.cumsum(step)])  # S(j): length of the path 0 -> 1 -> ... -> j
-    # all pairwise lengths at once (hypot is exact in the sign of its arguments, so these are
-    # the very values of the row-by-row computation), then one vector minimum a point
-    dist = np.hypot(t[:, None] - t[None, :], d[:, None] - d[None, :])
+    # one vector minimum a point, over the lengths from it to the points before it (a row at a
+    # time: the whole matrix of a densely scanned section, 5000 points, took 1.3 GB)
     e = np.empty(m)  # E(k) = C(k) - S(k + 1)
     choice = [0] * m
     e[0] = step[0] - run[1]  # C(0) = B(0, 1) = |p0 p1|
     runs = run.tolist()
     for j in range(2, m):
-        cand = e[: j - 1] + dist[j, : j - 1]
+        cand = e[: j - 1] + np.hypot(t[j] - t[: j - 1], d[j] - d[: j - 1])
         k = int(cand.argmin())
         choice[j] = k
         e[j - 1] = runs[j - 1] + float(cand[k]) - runs[j]
@@ -919,12 +918,11 @@ def _bitonic_tours(t: np.ndarray, d: np.ndarray, sizes: np.ndarray) -> np.ndarra
     rows = np.arange(n_sec)
     step = np.sqrt(np.diff(t, axis=1) ** 2 + np.diff(d, axis=1) ** 2)  # np.linalg.norm's values
     run = np.concatenate([np.zeros((n_sec, 1)), np.cumsum(step, axis=1)], axis=1)
-    dist = np.hypot(t[:, :, None] - t[:, None, :], d[:, :, None] - d[:, None, :])
     e = np.empty((n_sec, m_max))  # E(k) = C(k) - S(k + 1)
     choice = np.zeros((n_sec, m_max), dtype=np.int64)
     e[:, 0] = step[:, 0] - run[:, 1]
-    for j in range(2, m_max):
-        cand = e[:, : j - 1] + dist[:, j, : j - 1]
+    for j in range(2, m_max):  # the lengths a row at a time, not the (S, M, M) tensor
+        cand = e[:, : j - 1] + np.hypot(t[:, j, None] - t[:, : j - 1], d[:, j, None] - d[:, : j - 1])
         k = cand.argmin(axis=1)
         choice[:, j] = k
         e[:, j - 1] = run[:, j - 1] + cand[rows, k] - run[:, j]
