@@ -994,3 +994,19 @@ def test_nearest_intact():
     assert nearest_intact(defective, 0) == [1]
     assert nearest_intact(defective, 6) == [5]
     assert nearest_intact(np.ones(3, dtype=bool), 1) == []
+
+
+def test_the_minimum_spanning_tree_from_the_delaunay_edges_is_the_full_one():
+    """The ordering joins clusters by the Euclidean MST; it is built from the Delaunay edges (the
+    MST is among them) instead of all m x m distances (1.2 GB at 5000 points): the same tree
+    length, here on four clusters; points on one line take the full matrix."""
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    rng = np.random.default_rng(3)
+    centres = np.array([[25.0, 0.0], [-25.0, 0.0], [0.0, 3.0], [0.0, -3.0]])
+    p = np.vstack([c + 0.2 * rng.standard_normal((60, 2)) for c in centres])
+    full = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1)).sum()
+    assert minimum_spanning_tree(section_module._delaunay_lengths(p)).sum() == pytest.approx(
+        full, rel=1e-12)
+    line = np.c_[np.arange(5.0), np.zeros(5)]
+    assert minimum_spanning_tree(section_module._delaunay_lengths(line)).sum() == 4.0

@@ -15,7 +15,7 @@ from scipy.interpolate import BSpline
 from scipy.linalg.lapack import dgeev
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
-from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from bladerepair._arrays import as_points2 as _as_points2
 from bladerepair._arrays import frozen as _frozen
@@ -338,9 +338,27 @@ def _geodesic_fraction(p: np.ndarray, a: int, b: int) -> np.ndarray:
                         np.searchsorted(key // m, np.arange(m + 1))), shape=(m, m))
     g = dijkstra(graph, indices=[a, b])
     if np.isinf(g).any():  # clusters (some point unreachable): join them by the MST
-        mst = minimum_spanning_tree(np.linalg.norm(p[:, None] - p[None], axis=-1))
+        mst = minimum_spanning_tree(_delaunay_lengths(p))
         g = dijkstra(graph.maximum(mst).maximum(mst.T), indices=[a, b])
     return g[0] / (g[0] + g[1])
+
+
+def _delaunay_lengths(p: np.ndarray) -> csr_matrix:
+    """The edges of the Delaunay triangulation of p with their lengths, a sparse (m, m) matrix:
+    the Euclidean minimum spanning tree is among them, so its MST is that of all the pairwise
+    distances, without their m x m matrix (1.2 GB at 5000 points). The dense matrix where the
+    triangulation fails (the points on one line)."""
+    m = len(p)
+    try:
+        simplices = Delaunay(p).simplices
+    except QhullError:
+        return csr_matrix(np.linalg.norm(p[:, None] - p[None], axis=-1))
+    i = simplices[:, [0, 1, 2]].ravel()
+    j = simplices[:, [1, 2, 0]].ravel()
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    key = np.unique(i * m + j)
+    i, j = key // m, key % m
+    return csr_matrix((np.linalg.norm(p[i] - p[j], axis=1), (i, j)), shape=(m, m))
 
 
 def _cubics_through(s: np.ndarray, values: np.ndarray, ends: np.ndarray,
