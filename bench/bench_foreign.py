@@ -111,12 +111,12 @@ def resample(poly: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(ss, cum, closed[:, 0]), np.interp(ss, cum, closed[:, 1])])
 
 
-def measure_section(z, rng, *, te, points, noise, mindist, edge_points=9) -> np.ndarray:
-    """CMM points (x, y) of the section at z: ``points`` evenly in arc length (jittered by +-35 %
-    of a step, random start), ``edge_points`` more over +-1.2 mm round each edge (the extremes
-    along the stagger direction; those within ``mindist`` of a point already taken dropped),
-    noise."""
-    poly = profile(z, te)
+def probe_fractions(poly, z, rng, *, points, mindist, edge_points=9):
+    """Where a CMM program probes the closed polyline ``poly`` of the section at z, as fractions
+    of its arc length from vertex 0: ``points`` evenly (jittered by +-35 % of a step, random
+    start), then ``edge_points`` more over +-1.2 mm round each edge (the extremes along the
+    stagger direction; those within ``mindist`` of a point already taken dropped). Returns the
+    fractions (regular ones first, sorted), the edges' fractions (2,) and the arc length."""
     s = np.sort(np.mod(np.arange(points) / points + rng.uniform(-0.35, 0.35, points) / points
                        + rng.uniform(), 1.0))
     seg = np.linalg.norm(np.diff(np.vstack([poly, poly[:1]]), axis=0), axis=1)
@@ -126,11 +126,19 @@ def measure_section(z, rng, *, te, points, noise, mindist, edge_points=9) -> np.
     along = poly @ [np.cos(g), np.sin(g)]
     s_edges = s_vertex[[np.argmin(along), np.argmax(along)]]
     extra = (s_edges[:, None] + np.linspace(-1.2, 1.2, edge_points) / length).ravel()
-    both = resample(poly, np.concatenate([s, extra]))
-    pts, ex = both[:points], both[points:]
-    if mindist > 0:
-        ex = ex[np.linalg.norm(ex[:, None] - pts[None], axis=2).min(axis=1) > mindist]
-    pts = np.vstack([pts, ex])
+    if mindist > 0 and extra.size:
+        both = resample(poly, np.concatenate([s, extra]))
+        near = np.linalg.norm(both[points:, None] - both[None, :points], axis=2).min(axis=1)
+        extra = extra[near > mindist]
+    return np.concatenate([s, extra]), s_edges, length
+
+
+def measure_section(z, rng, *, te, points, noise, mindist, edge_points=9) -> np.ndarray:
+    """CMM points (x, y) of the section at z (:func:`probe_fractions`), noise."""
+    poly = profile(z, te)
+    s, _, _ = probe_fractions(poly, z, rng, points=points, mindist=mindist,
+                              edge_points=edge_points)
+    pts = resample(poly, s)
     return pts + rng.normal(0, noise, pts.shape)
 
 

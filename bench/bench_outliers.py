@@ -61,28 +61,17 @@ def foreign_sections(rng, noise, *, sections=11, band=None, defect="pressure", e
     positions), as (points, normals, part, status) ordered round each section. Parts: within
     1.2 mm of arc length of an edge's extreme (where the extra edge points go) the edge, else the
     side; ``band`` (first, last 0-based index) is defective, ``defect`` as in ``bench_foreign``;
-    an extra edge point within ``mindist`` (mm) of an evenly stepped one is not taken (as in
-    ``bench_foreign``)."""
-    from bench_foreign import SPAN, defect_keep, params, profile, resample
+    the points where ``bench_foreign.probe_fractions`` puts them, ordered."""
+    from bench_foreign import SPAN, defect_keep, probe_fractions, profile, resample
 
     jit = rng.uniform(-0.3, 0.3, sections) * (SPAN / (sections - 1))
     jit[[0, -1]] = 0.0
     out = []
     for i, z in enumerate(np.linspace(0.0, SPAN, sections) + jit):
         poly = profile(z)
-        closed = np.vstack([poly, poly[:1]])
-        cum = np.r_[0, np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))]
-        length = cum[-1]
-        g = params(z)["stagger"]
-        along = poly @ [np.cos(g), np.sin(g)]
-        edges = cum[[np.argmin(along), np.argmax(along)]] / length
-        s = np.mod(np.arange(points) / points + rng.uniform(-0.35, 0.35, points) / points
-                   + rng.uniform(), 1.0)
-        extra = np.mod((edges[:, None] + np.linspace(-1.2, 1.2, edge_points) / length).ravel(), 1)
-        if mindist > 0 and extra.size:
-            apart = np.abs((extra[:, None] - s[None] + 0.5) % 1.0 - 0.5).min(axis=1) * length
-            extra = extra[apart > mindist]
-        s = np.sort(np.mod(np.concatenate([s, extra]), 1.0))
+        s, edges, length = probe_fractions(poly, z, rng, points=points, mindist=mindist,
+                                           edge_points=edge_points)
+        s = np.sort(np.mod(s, 1.0))
         xy = resample(poly, s)
         step = 1e-5
         t = resample(poly, s + step) - resample(poly, s - step)
@@ -90,7 +79,8 @@ def foreign_sections(rng, noise, *, sections=11, band=None, defect="pressure", e
         # arc distance (mm) from each edge's extreme; the side between them by its order
         dist = np.abs((s[:, None] - edges[None] + 0.5) % 1.0 - 0.5) * length
         lo, hi = np.sort(edges)
-        part = np.where(dist[:, 0] <= 1.2, 0, np.where(dist[:, 1] <= 1.2, 2,
+        edge = 1.2 + 1e-9    # the outermost extra edge points lie at 1.2 mm: edge points too
+        part = np.where(dist[:, 0] <= edge, 0, np.where(dist[:, 1] <= edge, 2,
                         np.where((s > lo) & (s < hi), 1, 3)))
         xy = xy + noise * rng.standard_normal(len(s))[:, None] * n2
         bad = band is not None and band[0] <= i <= band[1]

@@ -182,11 +182,11 @@ round each edge; 7 blades: intact with 11 and 7 sections, a pressure, suction or
 band on sections 5-8, 21 sections, no extra edge points; 18 sparse draws each)::
 
                           harsh                 sparse
-    side                  99 / 98 / 90 %       100 / 100 / 97 %
-    edge                  56 / 56 / 50 %        69 / 68 / 60 %
-    edge/side join        62 / 62 / 48 %        76 / 75 / 65 %
-    at checked points     95 / 95 / 91 %        97 / 97 / 97 %
-    at unchecked points   23 / 25 / 32 %        20 / 20 / 31 %
+    side                  99 / 98 / 90 %        98 / 98 / 96 %
+    edge                  56 / 56 / 50 %        68 / 70 / 63 %
+    edge/side join        62 / 62 / 48 %        80 / 79 / 69 %
+    at checked points     95 / 95 / 91 %        98 / 97 / 98 %
+    at unchecked points   23 / 25 / 32 %        20 / 24 / 32 %
 
 and 2 / 2 / 1 of their 12 349 clean points flagged (an edge, a join), 586 / 655 / 1720 listed
 as unchecked (5 / 5 / 14 %; the presets' 1989 / 2074 / 3831 of 13 183, 15 / 16 / 29 %: their

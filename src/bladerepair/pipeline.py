@@ -51,7 +51,7 @@ class RepairRun:
     warnings : tuple of str
         The warnings of the run, one line each (also in ``summary.json``), and its notes.
     notes : tuple of str
-        What the run could not check, one line each (the points where a gross outlier would not
+        What the run could not check, one line each (the points where a gross outlier may not
         be found: :attr:`bladerepair.checks.InputChecks.unchecked_note`); also in the warnings
         of ``summary.json``.
     """
